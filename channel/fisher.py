@@ -1,0 +1,56 @@
+"""Fisher information (thesis eqs. 5.10-5.12) and per-unit CRLBs, cooperative or not, 2-D or 3-D.
+
+J = sum over links of sigma^-2 v v^T (eq. 5.12), where v in R^{3 N_V} holds grad_d alpha in the
+receiving unit's block and, for a cooperative link, -grad_d alpha in the transmitting unit's block
+(spec §2.3). The per-unit "individual CRLB" of Figs. 5.3/5.4 is sqrt(tr([J^-1]_jj)) (eq. 5.11).
+In 2-D (known heights) the z rows and columns are dropped before inversion. A non-cooperative
+bound keeps only the ceiling links, which makes J block-diagonal. A unit whose position is not
+identifiable (J singular in its block) gets an infinite bound, never NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from channel.links import link_gain_gradients
+from channel.network import Network
+
+__all__ = ["fisher_information", "crlb_per_unit"]
+
+
+def fisher_information(
+    network: Network, x: np.ndarray, sigma_w: np.ndarray, *, dim: int = 3, cooperative: bool = True
+) -> np.ndarray:
+    """(units*dim, units*dim) Fisher information at positions x (units, 3) m (eq. 5.12).
+
+    sigma_w : (links,) W noise std of each link.
+    """
+    if dim not in (2, 3):
+        raise ValueError(f"dim must be 2 or 3, got {dim}")
+    n = network.n_units
+    grad = link_gain_gradients(network, x)[:, :dim]  # (links, dim)
+    keep = np.ones(network.n_links, bool) if cooperative else ~network.link_is_coop
+    w = np.where(keep, 1.0 / np.asarray(sigma_w, float) ** 2, 0.0)
+    v = np.zeros((network.n_links, n, dim))
+    rows = np.arange(network.n_links)
+    v[rows, network.link_rx_unit] += grad
+    coop = network.link_is_coop
+    v[rows[coop], network.link_tx_unit[coop]] -= grad[coop]
+    v = v.reshape(network.n_links, n * dim)
+    return np.einsum("k,ki,kj->ij", w, v, v)  # eq. 5.12
+
+
+def crlb_per_unit(
+    network: Network, x: np.ndarray, sigma_w: np.ndarray, *, dim: int = 3, cooperative: bool = True
+) -> np.ndarray:
+    """(units,) m: sqrt(tr([J^-1]_jj)) for each unit (eq. 5.11), inf where not identifiable."""
+    J = fisher_information(network, x, sigma_w, dim=dim, cooperative=cooperative)
+    n = network.n_units
+    eigval, eigvec = np.linalg.eigh(J)
+    tol = max(eigval.max(initial=0.0), np.finfo(float).tiny) * J.shape[0] * 1e-12
+    ok = eigval > tol
+    inv = (eigvec[:, ok] / eigval[ok]) @ eigvec[:, ok].T
+    bound = np.sqrt(np.clip(np.einsum("ii->i", inv).reshape(n, dim).sum(axis=1), 0.0, None))
+    # a null direction of J that touches unit j's block makes unit j unidentifiable
+    null_weight = (eigvec[:, ~ok] ** 2).reshape(n, dim, -1).sum(axis=(1, 2))
+    return np.where(null_weight > 1e-9, np.inf, bound)
