@@ -76,7 +76,8 @@ def run_engine(
 ) -> EstimateResult:
     """Run the algorithm from z0 (trials, units, dim) until every trial stops.
 
-    progress, if given, is called as progress(iteration, trials_still_running).
+    progress, if given, is called as progress(iteration, trials_still_running). A
+    KeyboardInterrupt ends the run early with the iterates so far (extras["interrupted"]).
     """
     z = np.array(z0, dtype=float, copy=True)
     trials, n_units, dim = z.shape
@@ -91,38 +92,46 @@ def run_engine(
     history = [z.copy()] if opts.record_history else None
     step_norms = np.zeros((trials, opts.max_iterations)) if opts.record_history else None
 
-    for n in range(opts.max_iterations):
-        if running.size == 0:
-            residuals = residuals[:n]
-            break
-        sub = sets if running.size == trials else sets.take_trials(running)
-        z_run, lam_run, proj = _iterate(sub, z[running], lam[running], opts)
-        finite = np.all(np.isfinite(z_run), axis=(1, 2))
-        delta_sq = np.where(finite, np.sum((z_run - z[running]) ** 2, axis=(1, 2)), 0.0)
-        residuals[n] = np.sum(np.sqrt(delta_sq)) / (trials * n_units)  # eq. 5.103
-        keep = finite[:, None, None]
-        z[running] = np.where(keep, z_run, z[running])
-        lam[running] = np.where(finite.reshape((-1,) + (1,) * (lam.ndim - 1)), lam_run, lam[running])
-        iterations[running] += 1
-        projections[running] += proj
-        if step_norms is not None:
-            step_norms[running, n] = np.sqrt(delta_sq)
-        if history is not None:
-            history.append(z.copy())
-        stop = delta_sq < opts.delta
-        status[running[~finite]] = Status.NON_FINITE
-        status[running[stop & finite]] = Status.DELTA_REACHED
-        running = running[~stop & finite]
-        if progress is not None:
-            progress(n + 1, running.size)
+    interrupted = False
+    n = 0
+    try:
+        for n in range(opts.max_iterations):
+            if running.size == 0:
+                residuals = residuals[:n]
+                break
+            sub = sets if running.size == trials else sets.take_trials(running)
+            z_run, lam_run, proj = _iterate(sub, z[running], lam[running], opts)
+            finite = np.all(np.isfinite(z_run), axis=(1, 2))
+            delta_sq = np.where(finite, np.sum((z_run - z[running]) ** 2, axis=(1, 2)), 0.0)
+            residuals[n] = np.sum(np.sqrt(delta_sq)) / (trials * n_units)  # eq. 5.103
+            keep = finite[:, None, None]
+            z[running] = np.where(keep, z_run, z[running])
+            lam[running] = np.where(finite.reshape((-1,) + (1,) * (lam.ndim - 1)), lam_run, lam[running])
+            iterations[running] += 1
+            projections[running] += proj
+            if step_norms is not None:
+                step_norms[running, n] = np.sqrt(delta_sq)
+            if history is not None:
+                history.append(z.copy())
+            stop = delta_sq < opts.delta
+            status[running[~finite]] = Status.NON_FINITE
+            status[running[stop & finite]] = Status.DELTA_REACHED
+            running = running[~stop & finite]
+            if progress is not None:
+                progress(n + 1, running.size)
+    except KeyboardInterrupt:  # Ctrl-C: hand back the iterates so far as a valid partial result
+        interrupted = True
+        residuals = residuals[:n]
 
-    extras = {} if step_norms is None else {"step_norms": step_norms[:, : len(residuals)]}
+    extras = {"interrupted": interrupted}
+    if step_norms is not None:
+        extras["step_norms"] = step_norms[:, : len(residuals)]
     return EstimateResult(
         x=z,
         iterations=iterations,
         status=status,
         projections=projections,
         residuals=residuals,
-        history=None if history is None else np.stack(history),
+        history=None if history is None else np.stack(history[: len(residuals) + 1]),
         extras=extras,
     )

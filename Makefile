@@ -1,0 +1,37 @@
+# vlpnet: everything bootstraps itself from the lock file on a machine with Python 3.11 and make.
+PYTHON ?= python3
+UV_VERSION := 0.13.14
+BOOT := .venv-uv
+UV := $(BOOT)/bin/uv
+VENV_STAMP := .venv/.synced-from-lock
+
+export UV_PYTHON_DOWNLOADS := never
+export UV_COMPILE_BYTECODE := 1
+
+.PHONY: demo test test-all bench lock clean
+
+demo: $(VENV_STAMP)  ## run the default scenario (thesis Fig. 5.2 network)
+	.venv/bin/vlpnet run
+
+test: $(VENV_STAMP)  ## the CI suite: everything but the tests marked slow
+	.venv/bin/pytest -m "not slow" -q
+
+test-all: $(VENV_STAMP)  ## every test, slow statistical ones included
+	.venv/bin/pytest -q
+
+bench: $(VENV_STAMP)
+	.venv/bin/vlpnet bench
+
+lock: $(UV)  ## refresh uv.lock after editing pyproject.toml
+	$(UV) lock -p $(PYTHON)
+
+$(UV):
+	$(PYTHON) -m venv $(BOOT)
+	$(BOOT)/bin/python -m pip install -q --disable-pip-version-check uv==$(UV_VERSION)
+
+$(VENV_STAMP): uv.lock pyproject.toml | $(UV)
+	$(UV) sync --frozen -p $(PYTHON)
+	touch $@
+
+clean:
+	rm -rf .venv $(BOOT) out .pytest_cache

@@ -1,0 +1,41 @@
+"""Error statistics of a run: RMSE, mean, median and p90 of the position error, per unit and overall.
+
+rmse_m = sqrt(mean over trials and units of ||estimate - true||^2) (DESIGN.md: summary.json);
+errors are measured over the estimated coordinates (x, y in 2-D runs with known heights).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["ErrorStats", "error_stats", "position_errors"]
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    rmse_m: float
+    mean_m: float
+    median_m: float
+    p90_m: float
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def position_errors(estimates: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """(trials, units) m Euclidean errors of estimates (trials, units, dim) against truth (units, >=dim)."""
+    dim = estimates.shape[-1]
+    return np.linalg.norm(estimates - np.asarray(truth)[..., :dim], axis=-1)
+
+
+def error_stats(errors: np.ndarray) -> ErrorStats:
+    """Statistics over every entry of ``errors`` (any shape) m."""
+    e = np.asarray(errors, float).ravel()
+    return ErrorStats(
+        rmse_m=float(np.sqrt(np.mean(e**2))),
+        mean_m=float(np.mean(e)),
+        median_m=float(np.median(e)),
+        p90_m=float(np.quantile(e, 0.9)),
+    )

@@ -1,0 +1,121 @@
+"""One local run of a scenario: draw measurements, initialise, estimate, bound, score.
+
+Orchestration only: the physics lives in channel/, the algorithms in agents/ and anchors/.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.engine import EngineOptions, run_engine
+from agents.sets import build_sets
+from anchors.estimators.base import EstimateResult
+from anchors.initialisation import closest_connected_led, strongest_led
+from anchors.mle import MultistartMLE
+from channel.fisher import crlb_per_unit
+from channel.links import link_gains
+from channel.measurements import draw_measurements
+from coordinator.metrics import position_errors
+from coordinator.scenario import Scenario
+
+__all__ = ["RunSpec", "RunOutcome", "run_local", "bounds", "ALGORITHMS", "mle_rng"]
+
+ALGORITHMS = ("csgp", "ccgp", "mle")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What to run on a scenario; None fields take the scenario's value."""
+
+    algorithm: str | None = None
+    cooperative: bool | None = None
+    trials: int = 1
+    seed: int | None = None
+    record_history: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class RunOutcome:
+    scenario: Scenario
+    algorithm: str
+    cooperative: bool
+    seed: int
+    result: EstimateResult
+    init: np.ndarray  # (trials, units, dim)
+    errors: np.ndarray  # (trials, units) m
+    crlb_m: np.ndarray  # (units,) bound of this run's mode (cooperative or not)
+    crlb_coop_m: np.ndarray
+    crlb_noncoop_m: np.ndarray
+    wall_s: float
+    interrupted: bool
+
+
+def bounds(scenario: Scenario, dim: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per-unit CRLBs (cooperative, non-cooperative) in m at the true positions (eqs. 5.11-5.12)."""
+    network, truth = scenario.network(), scenario.truth
+    sigma = scenario.noise_model().sigma_w(link_gains(network, truth))
+    d = dim or scenario.dimension
+    return (
+        crlb_per_unit(network, truth, sigma, dim=d, cooperative=True),
+        crlb_per_unit(network, truth, sigma, dim=d, cooperative=False),
+    )
+
+
+def mle_rng(seed: int) -> np.random.Generator:
+    """The multistart MLE's own stream (a spawn key the link streams never use)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31,)))
+
+
+def _initial(scenario: Scenario, measurements: np.ndarray) -> np.ndarray:
+    network, dim, room = scenario.network(), scenario.dimension, scenario.room
+    trials = measurements.shape[0]
+    if scenario.algorithm.init == "strongest-led":
+        return strongest_led(network, measurements, dim=dim, room=room)
+    z0 = closest_connected_led(network, scenario.truth, dim=dim, room=room)
+    return np.broadcast_to(z0, (trials, *z0.shape)).copy()
+
+
+def run_local(
+    scenario: Scenario, spec: RunSpec = RunSpec(), *, progress: Callable[[int, int], None] | None = None
+) -> RunOutcome:
+    """Run one algorithm over ``spec.trials`` Monte Carlo trials on the in-process engine.
+
+    progress(done, total) is called as iterations (CSGP/CCGP) or trials (MLE) complete.
+    """
+    algo = scenario.algorithm
+    name = spec.algorithm or algo.name
+    cooperative = algo.cooperative if spec.cooperative is None else spec.cooperative
+    seed = scenario.seed if spec.seed is None else spec.seed
+    network, truth, dim = scenario.network(), scenario.truth, scenario.dimension
+    heights = scenario.heights if dim == 2 else None
+    noise = scenario.noise_model()
+    measurements = draw_measurements(network, truth, noise, seed=seed, trials=spec.trials)
+    z0 = _initial(scenario, measurements)
+    start = time.perf_counter()
+    if name == "mle":
+        sigma = noise.sigma_w(link_gains(network, truth))
+        mle = MultistartMLE(n_starts=algo.mle_starts, cooperative=cooperative, dim=dim, room=tuple(scenario.room))
+        done = (lambda k: progress(k, spec.trials)) if progress else None
+        result = mle.estimate(network, measurements, sigma, scenario.heights, rng=mle_rng(seed), progress=done)
+    elif name in ("csgp", "ccgp"):
+        sets = build_sets(network, measurements, heights=heights, cooperative=cooperative, eps=algo.epsilon)
+        opts = EngineOptions(
+            algorithm=name, schedule=algo.schedule, lambda0=algo.lambda0, xi=algo.xi, beta=algo.beta,
+            delta=algo.delta, max_iterations=algo.max_iterations, record_history=spec.record_history,
+        )
+        tick = (lambda n, running: progress(n, algo.max_iterations)) if progress else None
+        result = run_engine(sets, z0, opts, progress=tick)
+    else:
+        raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ALGORITHMS)}")
+    wall = time.perf_counter() - start
+    crlb_c, crlb_nc = bounds(scenario)
+    return RunOutcome(
+        scenario=scenario, algorithm=name, cooperative=cooperative, seed=seed, result=result, init=z0,
+        errors=position_errors(result.x, truth), crlb_m=crlb_c if cooperative else crlb_nc,
+        crlb_coop_m=crlb_c, crlb_noncoop_m=crlb_nc, wall_s=wall,
+        interrupted=bool(result.extras.get("interrupted", False)),
+    )
