@@ -1,0 +1,80 @@
+"""Arguments that several ``vlpnet`` commands share: the scenario, --set overrides, progress."""
+
+from __future__ import annotations
+
+import argparse
+import tomllib
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from coordinator.scenario import Scenario, load_scenario
+
+__all__ = ["BadInput", "DEFAULT_SCENARIO", "add_scenario_args", "scenario_from_args", "parse_overrides",
+           "progress_bar", "fmt"]
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "keskin2018.toml"
+
+
+class BadInput(Exception):
+    """A command-line value that is not usable; reported in one line with exit code 2."""
+
+
+def parse_value(text: str) -> Any:
+    """A TOML literal (number, bool, array, quoted string), or the bare text as a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, Any]:
+    """KEY=VALUE pairs of --set as a mapping of dotted scenario keys to values."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise BadInput(f"--set {pair!r}: expected KEY=VALUE, e.g. anchors.*.power_w=0.3")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def add_scenario_args(p: argparse.ArgumentParser, *, optional: bool = True) -> None:
+    """SCENARIO (optional: the thesis network), --set KEY=VALUE, --dimension."""
+    if optional:
+        p.add_argument("scenario", nargs="?", help=f"scenario TOML file (default: scenarios/{DEFAULT_SCENARIO.name})")
+    else:
+        p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
+                   help="override a scenario key, e.g. --set anchors.*.power_w=0.3 (repeatable)")
+    p.add_argument("--dimension", type=int, choices=(2, 3), help="override scenario.dimension")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """Load the scenario named on the command line and apply --set and --dimension."""
+    scenario = load_scenario(args.scenario or DEFAULT_SCENARIO)
+    overrides = parse_overrides(getattr(args, "set", None) or [])
+    if getattr(args, "dimension", None):
+        overrides["scenario.dimension"] = args.dimension
+    return scenario.with_overrides(overrides) if overrides else scenario
+
+
+@contextmanager
+def progress_bar(console: Console, enabled: bool, label: str) -> Iterator[Callable[[int, int], None] | None]:
+    """A transient progress bar with time left; yields callback(done, total), or None if disabled."""
+    if not enabled:
+        yield None
+        return
+    columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+               TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=True) as bar:
+        task = bar.add_task(label, total=None)
+        yield lambda done, total: bar.update(task, completed=done, total=total)
+
+
+def fmt(v: float | None, digits: int = 4) -> str:
+    """A number for a table: 4 significant digits, None (an infinite bound) as 'inf'."""
+    return "inf" if v is None else f"{v:.{digits}g}"

@@ -1,0 +1,84 @@
+"""`vlpnet run`: localise the units of a scenario on the in-process engine."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from coordinator.cli_args import BadInput, add_scenario_args, fmt, progress_bar, scenario_from_args
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    run = sub.add_parser("run", help="localise the units of a scenario (default: thesis Fig. 5.2)",
+                         description="Run CSGP, CCGP or the multistart MLE on a scenario; writes "
+                                     "summary.json, trace.csv and run.rrd to --out.")
+    add_scenario_args(run)
+    run.add_argument("--algorithm", choices=("csgp", "ccgp", "mle"), help="default: the scenario's")
+    run.add_argument("--no-coop", action="store_true", help="use the ceiling links only")
+    run.add_argument("--engine", choices=("local",), default="local", help="execution engine")
+    run.add_argument("--trials", type=int, default=1, help="Monte Carlo trials (default 1)")
+    run.add_argument("--seed", type=int, help="measurement seed (default: the scenario's)")
+    run.add_argument("--out", default="out", help="output directory (default: ./out)")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    run.set_defaults(handler=_cmd_run)
+
+
+
+# --- vlpnet run --------------------------------------------------------------------------------
+def _cmd_run(args: argparse.Namespace, console: Console) -> int:
+    from coordinator.outputs import trial_history, write_summary, write_trace
+    from coordinator.recording import write_run_recording
+    from coordinator.runner import RunSpec, run_local
+
+    scenario = scenario_from_args(args)
+    if args.trials < 1:
+        raise BadInput(f"--trials must be >= 1, got {args.trials}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    spec = RunSpec(algorithm=args.algorithm, cooperative=False if args.no_coop else None,
+                   trials=args.trials, seed=args.seed)
+    label = f"{spec.algorithm or scenario.algorithm.name} x {args.trials} trial(s)"
+    show = not args.quiet and console.is_terminal
+    with progress_bar(console, show, label) as tick:
+        outcome = run_local(scenario, spec, progress=tick)
+    summary = write_summary(outcome, out / "summary.json")
+    write_trace(outcome, out / "trace.csv")
+    write_run_recording(out / "run.rrd", network=scenario.network(), truth=scenario.truth,
+                        history=trial_history(outcome), residuals=outcome.result.residuals
+                        if outcome.result.residuals is not None else np.zeros(0),
+                        room=scenario.room, title=f"{scenario.name}: {outcome.algorithm}")
+    if not args.quiet:
+        console.print(_run_table(summary))
+        console.print(f"wrote {out / 'summary.json'}, {out / 'trace.csv'}, {out / 'run.rrd'}")
+    if outcome.interrupted:
+        console.print("[yellow]interrupted: partial results written, summary marked incomplete[/]")
+        return 130
+    return 0
+
+
+def _run_table(s: dict[str, Any]) -> Table:
+    coop = "cooperative" if s["cooperative"] else "non-cooperative"
+    t = Table(title=f"{s['scenario']}: {s['algorithm'].upper()} ({coop}, {s['dimension']}-D, {s['trials']} trial(s), seed {s['seed']})")
+    for col in ("unit", "true (m)", "estimate, trial 0 (m)", "error (m)", "RMSE (m)", "CRLB (m)"):
+        t.add_column(col, justify="right")
+    for u in s["units"]:
+        t.add_row(u["id"], _vec(u["true"]), _vec(u["estimate"]), fmt(u["error_m"]), fmt(u["rmse_m"]), fmt(u["crlb_m"]))
+    t.add_section()
+    t.add_row("all", "", f"mean {fmt(s['mean_m'])}, median {fmt(s['median_m'])}, p90 {fmt(s['p90_m'])}",
+              "", fmt(s["rmse_m"]), fmt(s["crlb_rmse_m"]))
+    t.caption = (f"iterations {s['iterations_mean']:.0f} (mean), converged {100 * s['converged_fraction']:.0f}%, "
+                 f"wall {s['wall_s']:.2f} s")
+    return t
+
+
+def _vec(v: list[float]) -> str:
+    return "(" + ", ".join(f"{c:.3f}" for c in v) + ")"
+
+
