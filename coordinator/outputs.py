@@ -18,7 +18,7 @@ from anchors.estimators.base import Status
 from coordinator.metrics import error_stats
 from coordinator.runner import RunOutcome
 
-__all__ = ["summary_dict", "write_summary", "write_trace", "trial_history", "atomic_write_text"]
+__all__ = ["summary_dict", "write_summary", "write_trace", "trial_history", "run_residuals", "atomic_write_text"]
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -97,6 +97,16 @@ def trial_history(outcome: RunOutcome, trial: int = 0) -> np.ndarray:
         h = np.broadcast_to(truth[:, 2], hist.shape[:-1])[..., None]
         hist = np.concatenate([hist, h], axis=-1)
     return hist
+
+
+def run_residuals(outcome: RunOutcome) -> np.ndarray:
+    """(len(trial_history) - 1,) residual per iteration: eq. 5.103 for the iterative engines,
+    the single jump from start to estimate (per unit) for a one-shot estimator such as the MLE."""
+    r = outcome.result
+    if r.residuals is not None:
+        return r.residuals
+    hist = trial_history(outcome)
+    return np.linalg.norm(np.diff(hist, axis=0), axis=(1, 2)) / hist.shape[1]
 
 
 def write_trace(outcome: RunOutcome, path: Path, trial: int = 0) -> None:

@@ -22,9 +22,7 @@ from channel.measurements import draw_measurements
 from coordinator.metrics import position_errors
 from coordinator.scenario import Scenario
 
-__all__ = ["RunSpec", "RunOutcome", "run_local", "bounds", "ALGORITHMS", "mle_rng"]
-
-ALGORITHMS = ("csgp", "ccgp", "mle")
+__all__ = ["RunSpec", "RunOutcome", "Problem", "ESTIMATORS", "run_local", "bounds", "mle_rng"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +50,56 @@ class RunOutcome:
     crlb_noncoop_m: np.ndarray
     wall_s: float
     interrupted: bool
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """Everything an estimator gets for one batch of trials."""
+
+    scenario: Scenario
+    measurements: np.ndarray  # (trials, links) W
+    z0: np.ndarray  # (trials, units, dim) initial estimates
+    cooperative: bool
+    seed: int
+    record_history: bool
+    progress: Callable[[int, int], None] | None
+
+
+def _run_projections(algorithm: str) -> Callable[[Problem], EstimateResult]:
+    """CSGP or CCGP on the batched in-process engine (Algs. 4-5)."""
+
+    def run(p: Problem) -> EstimateResult:
+        sc, algo = p.scenario, p.scenario.algorithm
+        heights = sc.heights if sc.dimension == 2 else None
+        sets = build_sets(sc.network(), p.measurements, heights=heights, cooperative=p.cooperative, eps=algo.epsilon)
+        opts = EngineOptions(
+            algorithm=algorithm, schedule=algo.schedule, lambda0=algo.lambda0, xi=algo.xi, beta=algo.beta,
+            delta=algo.delta, max_iterations=algo.max_iterations, record_history=p.record_history,
+        )
+        tick = (lambda n, running: p.progress(n, algo.max_iterations)) if p.progress else None
+        return run_engine(sets, p.z0, opts, progress=tick)
+
+    return run
+
+
+def _run_mle(p: Problem) -> EstimateResult:
+    """The centralised multistart MLE of eq. 5.9 (the thesis' baseline)."""
+    sc = p.scenario
+    network = sc.network()
+    sigma = sc.noise_model().sigma_w(link_gains(network, sc.truth))
+    mle = MultistartMLE(n_starts=sc.algorithm.mle_starts, cooperative=p.cooperative, dim=sc.dimension,
+                        room=tuple(sc.room))
+    trials = p.measurements.shape[0]
+    done = (lambda k: p.progress(k, trials)) if p.progress else None
+    return mle.estimate(network, p.measurements, sigma, sc.heights, rng=mle_rng(p.seed), progress=done)
+
+
+# name -> estimator; other modules add theirs (e.g. ESTIMATORS["csgp-ml"] = ...)
+ESTIMATORS: dict[str, Callable[[Problem], EstimateResult]] = {
+    "csgp": _run_projections("csgp"),
+    "ccgp": _run_projections("ccgp"),
+    "mle": _run_mle,
+}
 
 
 def bounds(scenario: Scenario, dim: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -90,27 +138,16 @@ def run_local(
     name = spec.algorithm or algo.name
     cooperative = algo.cooperative if spec.cooperative is None else spec.cooperative
     seed = scenario.seed if spec.seed is None else spec.seed
-    network, truth, dim = scenario.network(), scenario.truth, scenario.dimension
-    heights = scenario.heights if dim == 2 else None
+    network, truth = scenario.network(), scenario.truth
     noise = scenario.noise_model()
     measurements = draw_measurements(network, truth, noise, seed=seed, trials=spec.trials)
     z0 = _initial(scenario, measurements)
+    if name not in ESTIMATORS:
+        raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ESTIMATORS)}")
+    problem = Problem(scenario=scenario, measurements=measurements, z0=z0, cooperative=cooperative,
+                      seed=seed, record_history=spec.record_history, progress=progress)
     start = time.perf_counter()
-    if name == "mle":
-        sigma = noise.sigma_w(link_gains(network, truth))
-        mle = MultistartMLE(n_starts=algo.mle_starts, cooperative=cooperative, dim=dim, room=tuple(scenario.room))
-        done = (lambda k: progress(k, spec.trials)) if progress else None
-        result = mle.estimate(network, measurements, sigma, scenario.heights, rng=mle_rng(seed), progress=done)
-    elif name in ("csgp", "ccgp"):
-        sets = build_sets(network, measurements, heights=heights, cooperative=cooperative, eps=algo.epsilon)
-        opts = EngineOptions(
-            algorithm=name, schedule=algo.schedule, lambda0=algo.lambda0, xi=algo.xi, beta=algo.beta,
-            delta=algo.delta, max_iterations=algo.max_iterations, record_history=spec.record_history,
-        )
-        tick = (lambda n, running: progress(n, algo.max_iterations)) if progress else None
-        result = run_engine(sets, z0, opts, progress=tick)
-    else:
-        raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ALGORITHMS)}")
+    result = ESTIMATORS[name](problem)
     wall = time.perf_counter() - start
     crlb_c, crlb_nc = bounds(scenario)
     return RunOutcome(

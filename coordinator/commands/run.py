@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from rich.console import Console
 from rich.table import Table
 
@@ -33,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 # --- vlpnet run --------------------------------------------------------------------------------
 def _cmd_run(args: argparse.Namespace, console: Console) -> int:
-    from coordinator.outputs import trial_history, write_summary, write_trace
+    from coordinator.outputs import run_residuals, trial_history, write_summary, write_trace
     from coordinator.recording import write_run_recording
     from coordinator.runner import RunSpec, run_local
 
@@ -51,8 +50,7 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> int:
     summary = write_summary(outcome, out / "summary.json")
     write_trace(outcome, out / "trace.csv")
     write_run_recording(out / "run.rrd", network=scenario.network(), truth=scenario.truth,
-                        history=trial_history(outcome), residuals=outcome.result.residuals
-                        if outcome.result.residuals is not None else np.zeros(0),
+                        history=trial_history(outcome), residuals=run_residuals(outcome),
                         room=scenario.room, title=f"{scenario.name}: {outcome.algorithm}")
     if not args.quiet:
         console.print(_run_table(summary))
