@@ -1,0 +1,25 @@
+"""A reproduction claim: one statement of a paper, the paper's number, vlpnet's number, verdict.
+
+`vlpnet reproduce` collects claims from one module per paper and renders them as a markdown and
+JSON report; every module returns a list of ``Claim``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+__all__ = ["Claim"]
+
+
+@dataclass(frozen=True)
+class Claim:
+    paper: str  # e.g. "keskin2018-ch5", "shen2020", "zhou2018"
+    figure: str  # "Fig. 5.3", "Table II", "Sec. VI-A"
+    statement: str  # the paper's sentence, paraphrased
+    paper_value: str  # the paper's number as printed ("about 43 cm"), or "qualitative"
+    vlpnet_value: str  # what vlpnet measured, with units
+    holds: bool
+    reason: str = ""  # why it does not hold, or what the check was
+
+    def as_dict(self) -> dict:
+        return asdict(self)
