@@ -151,7 +151,7 @@ class AlgorithmSpec(_Model):
     lambda0: _Positive = 1.0
     xi: _Unit = 0.5
     beta: _Unit = 1e-3
-    delta: _Positive = 1e-10  # m^2, stop when sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta
+    delta: Annotated[float, Field(ge=0)] = 1e-10  # m^2, stop when sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta (0: run to the cap)
     schedule: Literal["sequential", "synchronous"] = "sequential"
     epsilon: _Positive = 1e-9  # the epsilon of eqs. 5.36/5.39
     init: Literal["closest-led", "strongest-led"] = "closest-led"
