@@ -63,20 +63,22 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> int:
 
 def _run_table(s: dict[str, Any]) -> Table:
     coop = "cooperative" if s["cooperative"] else "non-cooperative"
-    t = Table(title=f"{s['scenario']}: {s['algorithm'].upper()} ({coop}, {s['dimension']}-D, {s['trials']} trial(s), seed {s['seed']})")
-    for col in ("unit", "true (m)", "estimate, trial 0 (m)", "error (m)", "RMSE (m)", "CRLB (m)"):
+    t = Table(title=f"{s['scenario']}: {s['algorithm'].upper()}, {coop}, {s['dimension']}-D, "
+                    f"{s['trials']} trial(s), seed {s['seed']}")
+    t.add_column("unit")
+    for col in ("true (m)", "estimate (m)", "error (m)", "RMSE (m)", "CRLB (m)"):
         t.add_column(col, justify="right")
     for u in s["units"]:
         t.add_row(u["id"], _vec(u["true"]), _vec(u["estimate"]), fmt(u["error_m"]), fmt(u["rmse_m"]), fmt(u["crlb_m"]))
     t.add_section()
-    t.add_row("all", "", f"mean {fmt(s['mean_m'])}, median {fmt(s['median_m'])}, p90 {fmt(s['p90_m'])}",
-              "", fmt(s["rmse_m"]), fmt(s["crlb_rmse_m"]))
-    t.caption = (f"iterations {s['iterations_mean']:.0f} (mean), converged {100 * s['converged_fraction']:.0f}%, "
-                 f"wall {s['wall_s']:.2f} s")
+    t.add_row("all", "", "", "", fmt(s["rmse_m"]), fmt(s["crlb_rmse_m"]))
+    t.caption = (f"error over {s['trials']} trial(s) x units: mean {fmt(s['mean_m'])} m, median {fmt(s['median_m'])} m, "
+                 f"p90 {fmt(s['p90_m'])} m\niterations {s['iterations_mean']:.0f} (mean), "
+                 f"converged {100 * s['converged_fraction']:.0f}%, wall {s['wall_s']:.2f} s; estimate of trial 0")
     return t
 
 
 def _vec(v: list[float]) -> str:
-    return "(" + ", ".join(f"{c:.3f}" for c in v) + ")"
+    return " ".join(f"{c:.2f}" for c in v)
 
 
