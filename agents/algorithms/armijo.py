@@ -54,5 +54,5 @@ def armijo_step_size(
         lam[t[ok], r[ok]] = trial[t[ok], r[ok]]
         pending[t[ok], r[ok]] = False
         trial[pending] *= xi
-    lam[pending] = trial[pending]  # cap reached: take the last (smallest) trial step
+    lam[pending] = trial[pending] / xi  # cap reached: the last step tried, lambda xi^MAX_BACKTRACKS
     return lam, evals
