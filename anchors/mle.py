@@ -62,14 +62,14 @@ class _Problem:
         """(links,) r = (P^ - alpha(x)) / sigma (eq. 5.9)."""
         d = self._link_vectors(z)
         alpha = los_gain(d, self.n_t, self.n_r, self.order, self.power_w, self.area_m2)
-        return (p_hat - alpha) * self.inv_sigma
+        return (p_hat - alpha) * self.inv_sigma  # eq. 5.9
 
     def jacobian(self, z: np.ndarray, p_hat: np.ndarray) -> np.ndarray:
         """(links, units*dim) dr/dz = -incidence * grad_d alpha / sigma (eqs. 5.104-5.105)."""
         d = self._link_vectors(z)
         grad = los_gain_gradient(d, self.n_t, self.n_r, self.order, self.power_w, self.area_m2)
         scaled = grad[:, : self.dim] * self.inv_sigma[:, None]
-        return -(self.incidence[:, :, None] * scaled[:, None, :]).reshape(len(d), -1)
+        return -(self.incidence[:, :, None] * scaled[:, None, :]).reshape(len(d), -1)  # eqs. 5.104-5.105
 
 
 def _problem(network: Network, links: np.ndarray, units: np.ndarray, sigma_w: np.ndarray,
@@ -98,6 +98,23 @@ def _problem(network: Network, links: np.ndarray, units: np.ndarray, sigma_w: np
         heights=heights[units],
         dim=dim,
     )
+
+
+def _problems(network: Network, sigma_w: np.ndarray, heights: np.ndarray, dim: int,
+              cooperative: bool) -> list[tuple[_Problem, np.ndarray, np.ndarray]]:
+    """The independent parts of eq. 5.9 as (problem, link indices, columns of z (units*dim,)).
+
+    Cooperative: one joint problem over all links. Non-cooperative: one problem per unit over
+    its ceiling links.
+    """
+    if cooperative:
+        groups = [(np.arange(network.n_links), np.arange(network.n_units))]
+    else:
+        ceiling = ~network.link_is_coop
+        groups = [(np.flatnonzero(ceiling & (network.link_rx_unit == j)), np.array([j]))
+                  for j in range(network.n_units)]
+    return [(_problem(network, links, units, sigma_w, heights, dim), links,
+             (units[:, None] * dim + np.arange(dim)).ravel()) for links, units in groups]
 
 
 def _multistart(problem: _Problem, p_hat: np.ndarray, starts: np.ndarray, upper: np.ndarray,
@@ -130,7 +147,7 @@ class MultistartMLE:
 
     def __init__(self, *, n_starts: int = 100, cooperative: bool = True, dim: int = 2,
                  room: tuple[float, float, float] | np.ndarray = (10.0, 10.0, 5.0),
-                 ftol: float = 1e-8, xtol: float = 1e-8) -> None:
+                 ftol: float = 1e-6, xtol: float = 1e-6) -> None:
         self.n_starts = n_starts
         self.cooperative = cooperative
         self.dim = dim
@@ -205,14 +222,7 @@ class MultistartMLE:
         box = np.asarray(self.room, dtype=float)[:dim]
         upper = np.tile(box, n_units)
         starts = rng.uniform(0.0, upper, size=(trials, self.n_starts, n_units * dim))
-        if self.cooperative:
-            groups = [(np.arange(network.n_links), np.arange(n_units))]
-        else:
-            ceiling = ~network.link_is_coop
-            groups = [(np.flatnonzero(ceiling & (network.link_rx_unit == j)), np.array([j]))
-                      for j in range(n_units)]
-        problems = [(_problem(network, links, units, sigma_w, heights, dim), links,
-                     (units[:, None] * dim + np.arange(dim)).ravel()) for links, units in groups]
+        problems = _problems(network, sigma_w, heights, dim, self.cooperative)
         x = np.empty((trials, n_units * dim))
         cost, nfev = np.zeros(trials), np.zeros(trials, dtype=int)
         for t in range(trials):
