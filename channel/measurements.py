@@ -6,7 +6,7 @@ import numpy as np
 
 from channel.links import link_gains
 from channel.network import Network
-from channel.noise import NoiseModel, link_streams
+from channel.noise import NoiseModel, TransformsGains, link_streams
 
 __all__ = ["draw_measurements"]
 
@@ -16,8 +16,12 @@ def draw_measurements(
 ) -> np.ndarray:
     """(trials, links) W noisy RSS of every link at the true positions ``truth`` (units, 3) m.
 
-    Each link's noise comes from its own stream (see ``channel.noise.link_streams``).
+    Each link's noise comes from its own stream (see ``channel.noise.link_streams``). A noise
+    model with its own hardware (``TransformsGains``, e.g. mismatch) supplies the noiseless gains.
     """
-    alpha = np.broadcast_to(link_gains(network, np.asarray(truth, dtype=float)), (trials, network.n_links))
+    if isinstance(noise, TransformsGains):
+        alpha = noise.true_gains(network, np.asarray(truth, dtype=float), seed=seed, trials=trials, epoch=epoch)
+    else:
+        alpha = np.broadcast_to(link_gains(network, np.asarray(truth, dtype=float)), (trials, network.n_links))
     rngs = link_streams(seed, epoch, network.link_pd, network.link_emitter)
     return noise.sample(np.array(alpha), rngs)

@@ -40,17 +40,28 @@ from pydantic import (
 
 from channel.links import links_in_fov, links_in_view
 from channel.network import Network
-from channel.noise import NOISE_MODELS, NoiseModel
+from channel.noise import (
+    CALIBRATED_BANDWIDTH_HZ,
+    NOISE_MODELS,
+    MismatchNoise,
+    NoiseModel,
+    OutlierNoise,
+    ShotThermalNoise,
+)
 
 __all__ = [
     "ScenarioError",
     "Scenario",
     "load_scenario",
+    "noise_model_fields",
     "scenario_from_dict",
     "ScenarioSpec",
     "ScenarioSection",
     "GaussianNoiseSpec",
     "ExponentialNoiseSpec",
+    "ShotThermalNoiseSpec",
+    "OutlierNoiseSpec",
+    "MismatchNoiseSpec",
     "AlgorithmSpec",
     "AnchorSpec",
     "UnitSpec",
@@ -127,7 +138,59 @@ class ExponentialNoiseSpec(_Model):
     sigma_w: _Positive
 
 
-_NOISE_SPECS: dict[str, type[_Model]] = {"gaussian": GaussianNoiseSpec, "exponential": ExponentialNoiseSpec}
+class ShotThermalNoiseSpec(_Model):
+    """[noise] model = "shot-thermal": Komine-Nakagawa shot plus thermal noise (spec §6), SI units.
+
+    Defaults are the usual Komine values, except the bandwidth: [choice] 56.67 kHz makes the
+    background shot noise equal the thesis's calibrated sigma_w = 1.336e-8 W (100 MHz would give
+    6.8e-7 W). The std in W is sigma_I / responsivity_a_per_w.
+    """
+
+    model: Literal["shot-thermal"]
+    responsivity_a_per_w: _Positive = 0.54
+    background_current_a: Annotated[float, Field(ge=0)] = 5.1e-3
+    i2: _Positive = 0.562
+    i3: _Positive = 0.0868
+    temperature_k: _Positive = 295.0
+    open_loop_gain: _Positive = 10.0
+    capacitance_f_per_m2: _Positive = 1.12e-6
+    channel_noise_factor: _Positive = 1.5
+    transconductance_s: _Positive = 0.03
+    bandwidth_hz: _Positive = CALIBRATED_BANDWIDTH_HZ
+    area_m2: _Positive = 1e-4
+
+
+class OutlierNoiseSpec(_Model):
+    """[noise] model = "outliers": Gaussian sigma_w (W) plus, on a random ``fraction`` of the links
+    of each trial, a positive NLOS bias with mean ``bias_w`` (W) drawn from ``bias``."""
+
+    model: Literal["outliers"]
+    sigma_w: _Positive = DEFAULT_SIGMA_W
+    fraction: Annotated[float, Field(ge=0, le=1)] = 0.1
+    bias_w: _Positive = 1e-7
+    bias: Literal["exponential", "uniform", "constant"] = "exponential"
+
+
+class MismatchNoiseSpec(_Model):
+    """[noise] model = "mismatch": the medium's transmit powers and Lambertian orders are off from
+    the nominal ones by up to (random) or exactly (fixed) the given fractions; ``base`` noise with
+    ``sigma_w`` (W) is added on top."""
+
+    model: Literal["mismatch"]
+    base: Literal["gaussian", "exponential"] = "gaussian"
+    sigma_w: _Positive = DEFAULT_SIGMA_W
+    power_fraction: Annotated[float, Field(gt=-1, lt=1)] = 0.1
+    order_fraction: Annotated[float, Field(gt=-1, lt=1)] = 0.0
+    perturbation: Literal["random", "fixed"] = "random"
+
+
+_NOISE_SPECS: dict[str, type[_Model]] = {
+    "gaussian": GaussianNoiseSpec,
+    "exponential": ExponentialNoiseSpec,
+    "shot-thermal": ShotThermalNoiseSpec,
+    "outliers": OutlierNoiseSpec,
+    "mismatch": MismatchNoiseSpec,
+}
 
 
 def _noise_tag(v: Any) -> str | None:
@@ -137,7 +200,11 @@ def _noise_tag(v: Any) -> str | None:
 
 
 _NoiseSpec = Annotated[
-    Annotated[GaussianNoiseSpec, Tag("gaussian")] | Annotated[ExponentialNoiseSpec, Tag("exponential")],
+    Annotated[GaussianNoiseSpec, Tag("gaussian")]
+    | Annotated[ExponentialNoiseSpec, Tag("exponential")]
+    | Annotated[ShotThermalNoiseSpec, Tag("shot-thermal")]
+    | Annotated[OutlierNoiseSpec, Tag("outliers")]
+    | Annotated[MismatchNoiseSpec, Tag("mismatch")],
     Discriminator(_noise_tag),
 ]
 
@@ -537,7 +604,7 @@ class Scenario:
 
     def noise_model(self) -> NoiseModel:
         """The channel noise model named in [noise]."""
-        return NOISE_MODELS[self.spec.noise.model](self.spec.noise.sigma_w)
+        return _noise_model(self.spec.noise)
 
     def with_overrides(self, mapping: Mapping[str, object]) -> Scenario:
         """A new scenario with dotted keys set, e.g. {"anchors.*.power_w": 0.3, "scenario.seed": 2}.
@@ -558,6 +625,25 @@ class Scenario:
             return scenario_from_dict(raw, source=self.source)
         except ScenarioError as exc:
             raise ScenarioError(f"{self.source} (with overrides)", exc.field, exc.problem) from None
+
+
+def noise_model_fields(model: str) -> frozenset[str]:
+    """The keys a [noise] table of ``model`` may hold (empty for an unknown model)."""
+    spec = _NOISE_SPECS.get(model)
+    return frozenset(spec.model_fields) if spec else frozenset()
+
+
+def _noise_model(spec: _Model) -> NoiseModel:
+    """The channel model of a validated [noise] section."""
+    params = spec.model_dump(exclude={"model"})
+    if isinstance(spec, ShotThermalNoiseSpec):
+        return ShotThermalNoise(**params)
+    if isinstance(spec, OutlierNoiseSpec):
+        return OutlierNoise(params.pop("sigma_w"), **params)
+    if isinstance(spec, MismatchNoiseSpec):
+        base = NOISE_MODELS[params.pop("base")](params.pop("sigma_w"))
+        return MismatchNoise(base, **params)
+    return NOISE_MODELS[spec.model](spec.sigma_w)
 
 
 _NOUNS = {"anchors": "anchor", "units": "unit", "pds": "PD", "leds": "LED"}
