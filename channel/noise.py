@@ -146,11 +146,11 @@ class ShotThermalNoise:
         background = 2 * q * self.background_current_a * self.i2 * b  # background shot
         feedback = 8 * np.pi * k_t / self.open_loop_gain * eta_a * self.i2 * b**2  # thermal, feedback
         fet = 16 * np.pi**2 * k_t * self.channel_noise_factor / self.transconductance_s * eta_a**2 * self.i3 * b**3
-        return shot + background + feedback + fet
+        return shot + background + feedback + fet  # sigma_I^2, spec §6 (Komine-Nakagawa form)
 
     def sigma_w(self, alpha):
         """Per-link std (W) in the optical-power domain: sigma_I / R_p."""
-        return np.sqrt(self.current_variance_a2(np.asarray(alpha, float))) / self.responsivity_a_per_w
+        return np.sqrt(self.current_variance_a2(np.asarray(alpha, float))) / self.responsivity_a_per_w  # spec §6
 
     def sample(self, alpha, rngs):
         return alpha + self.sigma_w(alpha) * _per_link(rngs, alpha.shape[0], "standard_normal")
@@ -172,7 +172,7 @@ class OutlierNoise:
     P^ = alpha + eta + z b, with eta ~ N(0, sigma^2), z ~ Bernoulli(fraction) drawn afresh for every
     link and trial (a reflection off a wall or a passer-by adds light that did not come straight
     from the LED, so the bias is never negative), and b >= 0 with mean ``bias_w``: exponential
-    (heavy tail), uniform on [0, 2 bias_w], or constant. Mean z E[b], variance
+    (heavy tail), uniform on [0, 2 bias_w], or constant. Mean fraction E[b], variance
     sigma^2 + fraction E[b^2] - (fraction E[b])^2.
 
     The Gaussian part uses each link's own stream exactly as ``GaussianNoise`` does (fraction 0
@@ -213,8 +213,8 @@ class OutlierNoise:
 
 # --- hardware mismatch ------------------------------------------------------------------------
 
-# spawn_key (_MISMATCH_KEY, emitter): an epoch never reaches it, so the hardware streams never
-# coincide with a link stream
+# spawn_key (_MISMATCH_KEY, emitter): a key shape that neither the link streams (epoch, pd,
+# emitter) nor the MLE's (2**31,) use, so the hardware streams never coincide with them
 _MISMATCH_KEY = 2**30
 
 
