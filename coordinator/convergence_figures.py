@@ -38,7 +38,8 @@ def plot_residuals(cases: list[ConvergenceCase], path: Path, *, title: str) -> N
     noises = list(dict.fromkeys(c.noise for c in cases))
     ncols = min(3, len(noises))
     nrows = -(-len(noises) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.6 * nrows + 0.6), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(max(6.0, 4.6 * ncols), 3.6 * nrows + 0.8), sharey=True,
+                             squeeze=False)
     for ax in axes.flat[len(noises):]:
         ax.set_visible(False)
     for ax, noise in zip(axes.flat, noises):
@@ -62,7 +63,7 @@ def plot_residuals(cases: list[ConvergenceCase], path: Path, *, title: str) -> N
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.3 / (3.6 * nrows + 0.6), 1, 1))
+    fig.tight_layout(rect=(0, 0.3 / (3.6 * nrows + 0.8), 1, 1))
     _save(fig, path)
 
 

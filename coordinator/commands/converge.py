@@ -80,7 +80,8 @@ def _cmd_converge(args: argparse.Namespace, console: Console) -> int:
     tol = spec.tolerance(scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    title = f"{scenario.name}: {spec.trials} trials, {spec.iterations} iterations, delta rule off"
+    overrides = f" ({', '.join(args.set)})" if args.set else ""
+    title = f"{scenario.name}{overrides}\n{spec.trials} trials, {spec.iterations} iterations, delta rule off"
     cases, complete = [], False
     show = not args.quiet and console.is_terminal
     try:
