@@ -20,7 +20,7 @@ _CURVES = (("csgp", False, "tab:blue", ":"), ("csgp", True, "tab:blue", "-"),
 
 
 def _crlb_figure(bounds: dict[str, np.ndarray], unit_ids: tuple[str, ...], path: Path, *, xlabel: str,
-                 title: str) -> Path:
+                 title: str, mark_w: float | None = None) -> Path:
     """Per-unit 3-D CRLBs against a power: solid cooperative, dashed non-cooperative."""
     fig, ax = plt.subplots(figsize=(7.0, 4.8), constrained_layout=True)
     p = bounds["powers_w"]
@@ -28,6 +28,8 @@ def _crlb_figure(bounds: dict[str, np.ndarray], unit_ids: tuple[str, ...], path:
         colour = _UNIT_COLOURS[j % len(_UNIT_COLOURS)]
         ax.plot(p, bounds["noncoop"][:, j], color=colour, linestyle="--", label=f"{uid} non-cooperative")
         ax.plot(p, bounds["coop"][:, j], color=colour, linestyle="-", label=f"{uid} cooperative")
+    if mark_w is not None:
+        ax.axvline(mark_w, color="0.6", linestyle=":", linewidth=1.0, label=f"thesis gains quoted at {mark_w * 1000:g} mW")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(xlabel)
@@ -53,7 +55,7 @@ def _residual_figure(curves: dict[tuple[float, str, bool], np.ndarray], path: Pa
                     label=f"{algorithm.upper()} {'coop' if coop else 'non-coop'}")
         ax.set_yscale("log")
         ax.set_xlabel("iteration n")
-        ax.set_title(f"P_c = {power * 1000:g} mW")
+        ax.set_title(f"P_c = {power * 1000:g} mW" if power < 1 else f"P_c = {power:g} W")
         ax.grid(True, which="both", alpha=0.3)
     np.atleast_1d(axes)[0].set_ylabel(r"residual $\varrho_n$ (m), eq. 5.103")
     np.atleast_1d(axes)[0].legend(fontsize=8)
@@ -70,7 +72,7 @@ def write_all(fig_dir: Path, paper: str, *, crlb_pc: dict, crlb_pv: dict, rows: 
     trials = rows["gaussian"][0]["trials"]
     return [
         _crlb_figure(crlb_pc, unit_ids, name(3), xlabel="ceiling LED power P_c (W)",
-                     title="Fig. 5.3: per-unit CRLB vs ceiling power (P_v = 1 W)"),
+                     title="Fig. 5.3: per-unit CRLB vs ceiling power (P_v = 1 W)", mark_w=0.3),
         _crlb_figure(crlb_pv, unit_ids, name(4), xlabel="unit LED power P_v (W)",
                      title="Fig. 5.4: per-unit CRLB vs unit-LED power (P_c = 1 W)"),
         rmse_figure(rows["gaussian"], "anchors.*.power_w", name(5), xlabel="ceiling LED power P_c (W)",
