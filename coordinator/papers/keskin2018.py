@@ -7,9 +7,10 @@
   are `vlpnet sweep` runs, so the full run is resumable and uses worker processes.
 - Figs. 5.6/5.8: residual curves of eq. 5.103 at P_c = 100 mW and 1 W, 300 iterations.
 
-Settings [choice, spec §7]: the full run uses 200 trials per point, the MLE with 100 starts under
-Gaussian noise and 25 under exponential noise (the prototype's choice: the exponential MLE
-costs as much per start and 25 starts already put it far below the CRLB-level runs at high P_c).
+Settings [choice]: the full run uses 200 trials per point and the MLE with 100 starts under
+Gaussian noise (thesis Sec. 5.5) and 25 under exponential noise, as the spec §7 prototype did, so
+that its table compares like with like; a start costs the same under both noises, and the
+exponential MLE is the weaker baseline anyway (it assumes Gaussian noise).
 """
 
 from __future__ import annotations
@@ -49,7 +50,9 @@ class Settings:
     def describe(self) -> str:
         return (f"{self.trials} trials per point at P_c = {', '.join(f'{p:g}' for p in self.powers_w)} W; "
                 f"MLE with {self.mle_starts_gaussian} starts (Gaussian) and {self.mle_starts_exponential} "
-                f"(exponential); residual curves over {self.residual_trials} trials")
+                f"(exponential, as the spec §7 prototype); residual curves over {self.residual_trials} trials, "
+                f"{RESIDUAL_ITERATIONS} iterations; every other setting (seed, algorithm parameters, sigma) "
+                f"from scenarios/{_SCENARIO.name}")
 
 
 FULL = Settings(powers_w=(0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0), trials=200, mle_starts_gaussian=100,

@@ -34,6 +34,11 @@ PROTOTYPE_RMSE = {
 _ORDER = (("csgp", False), ("csgp", True), ("ccgp", False), ("ccgp", True), ("mle", False), ("mle", True))
 
 
+def _pw(power: float) -> str:
+    """A power for a sentence: 100 mW, 1 W."""
+    return f"{power * 1000:g} mW" if power < 1 else f"{power:g} W"
+
+
 def _mode(coop: bool) -> str:
     return "c" if coop else "nc"
 
@@ -113,14 +118,14 @@ def _claim_crlb_rate(g: list[dict[str, str]], paper: str) -> Claim:
 
 def _claim_beat_mle(g: list[dict[str, str]], paper: str) -> Claim:
     low = [p for p in _powers(g) if p <= 0.1]
-    lost = [f"{a.upper()} {_mode(coop)} at {p * 1000:g} mW"
+    lost = [f"{a.upper()} {_mode(coop)} at {_pw(p)}"
             for p in low for a in ("csgp", "ccgp") for coop in (False, True)
             if _rmse(g, a, coop, p) >= _rmse(g, "mle", coop, p)]
     high = [p for p in _powers(g) if p >= 0.3]
-    mle_wins = [f"{p * 1000:g} mW" for p in high
+    mle_wins = [f"{_pw(p)}" for p in high
                 if all(_rmse(g, "mle", c, p) < _rmse(g, "csgp", c, p) for c in (False, True))]
     at = 0.1 if 0.1 in low else low[-1]
-    value = (f"at {at * 1000:g} mW: CSGP {_rmse(g, 'csgp', False, at):.3f}/{_rmse(g, 'csgp', True, at):.3f}, "
+    value = (f"at {_pw(at)}: CSGP {_rmse(g, 'csgp', False, at):.3f}/{_rmse(g, 'csgp', True, at):.3f}, "
              f"CCGP {_rmse(g, 'ccgp', False, at):.3f}/{_rmse(g, 'ccgp', True, at):.3f}, MLE "
              f"{_rmse(g, 'mle', False, at):.3f}/{_rmse(g, 'mle', True, at):.3f} m (nc/c); "
              f"MLE beats CSGP at {', '.join(mle_wins) or 'no power'}")
@@ -132,7 +137,7 @@ def _claim_beat_mle(g: list[dict[str, str]], paper: str) -> Claim:
 def _claim_csgp_ccgp(g: list[dict[str, str]], paper: str) -> Claim:
     low = [p for p in _powers(g) if p <= 0.1]
     top = _powers(g)[-1]
-    worse = [f"{_mode(c)} at {p * 1000:g} mW" for p in low for c in (False, True)
+    worse = [f"{_mode(c)} at {_pw(p)}" for p in low for c in (False, True)
              if _rmse(g, "csgp", c, p) >= _rmse(g, "ccgp", c, p)]
     gap = {c: abs(_rmse(g, "csgp", c, top) - _rmse(g, "ccgp", c, top)) / _rmse(g, "ccgp", c, top) for c in (False, True)}
     holds = not worse and all(v <= 0.15 for v in gap.values())
@@ -187,7 +192,7 @@ def _claim_fig57(g: list[dict[str, str]], e: list[dict[str, str]], paper: str) -
     mle_worse = all(_rmse(e, "mle", c, p) > _rmse(g, "mle", c, p) for c in (False, True) for p in low)
     holds = len(better) == n_alg and mle_worse
     value = (f"algorithms better under exponential noise in {len(better)} of {n_alg} (algorithm, mode, P_c <= 100 mW) "
-             f"cases ({', '.join(f'{a} {_mode(c)} {p * 1000:g} mW' for a, c, p in better) or 'none'}); "
+             f"cases ({', '.join(f'{a} {_mode(c)} {_pw(p)}' for a, c, p in better) or 'none'}); "
              f"MLE worse under exponential noise at every low P_c: {mle_worse}")
     return Claim(paper, "Fig. 5.7", "With subtractive exponential noise the algorithms do slightly better than with "
                  "Gaussian noise at low SNR, while the MLE does worse", "qualitative", value, bool(holds),
