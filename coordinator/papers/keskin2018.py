@@ -50,7 +50,7 @@ class Settings:
     def describe(self) -> str:
         return (f"{self.trials} trials per point at P_c = {', '.join(f'{p:g}' for p in self.powers_w)} W; "
                 f"MLE with {self.mle_starts_gaussian} starts (Gaussian) and {self.mle_starts_exponential} "
-                f"(exponential, as the spec §7 prototype); residual curves over {self.residual_trials} trials, "
+                f"(exponential); residual curves over {self.residual_trials} trials, "
                 f"{RESIDUAL_ITERATIONS} iterations; every other setting (seed, algorithm parameters, sigma) "
                 f"from scenarios/{_SCENARIO.name}")
 

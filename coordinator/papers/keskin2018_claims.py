@@ -244,7 +244,9 @@ def _table(noise: str, rows: list[dict[str, str]]) -> list[str]:
 def write_details(path: Path, *, settings: str, rows: dict[str, list[dict[str, str]]], figures: list[Path],
                   out_dir: Path) -> None:
     """details.md: the settings and the RMSE tables, vlpnet (prototype of spec §7 in brackets)."""
-    lines = [f"Settings: {settings}.", ""]
+    lines = [f"Settings: {settings}. The full run uses 200 trials per point and 100 MLE starts under Gaussian "
+             "noise (thesis Sec. 5.5) and 25 under exponential noise (as the spec §7 prototype, so that its "
+             "table compares like with like).", ""]
     for noise, title in (("gaussian", "Fig. 5.5, Gaussian noise"), ("exponential", "Fig. 5.7, subtractive exponential noise")):
         lines += [f"**RMSE (m), {title}**: vlpnet (spec §7 prototype in brackets, not thesis numbers)", ""]
         lines += _table(noise, rows[noise]) + [""]
