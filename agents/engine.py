@@ -41,6 +41,7 @@ class EngineOptions:
     delta: float = 1e-10
     max_iterations: int = 1000
     record_history: bool = False
+    kernel: Literal["fused", "steps"] = "fused"  # fused: agents.kernel; steps: the step functions
 
 
 def initial_step_sizes(algorithm: str, trials: int, units: int, lambda0: float) -> np.ndarray:
@@ -65,6 +66,39 @@ def _iterate(sets: LambertianSets, z: np.ndarray, lam: np.ndarray, opts: EngineO
         z_new[:, rows], lam_new[:, rows] = r.x, r.lam
         projections += r.projections[:, 0]
     return z_new, lam_new, projections
+
+
+def _advance_steps(sets, z, lam, running, iterations, projections, opts):
+    """One iteration of the running trials through the step functions (the reference path).
+
+    Updates z, lam (where finite), iterations and projections in place; returns the squared
+    step sum_j ||x_j^(n+1) - x_j^(n)||^2 (0 where not finite) and the finite flags, per running trial.
+    """
+    sub = sets if running.size == z.shape[0] else sets.take_trials(running)
+    z_run, lam_run, proj = _iterate(sub, z[running], lam[running], opts)
+    finite = np.all(np.isfinite(z_run), axis=(1, 2))
+    delta_sq = np.where(finite, np.sum((z_run - z[running]) ** 2, axis=(1, 2)), 0.0)
+    z[running] = np.where(finite[:, None, None], z_run, z[running])
+    lam[running] = np.where(finite.reshape((-1,) + (1,) * (lam.ndim - 1)), lam_run, lam[running])
+    iterations[running] += 1
+    projections[running] += proj
+    return delta_sq, finite
+
+
+def _advance_fused(sets, z, lam, running, iterations, projections, opts):
+    """As ``_advance_steps``, in one compiled pass over the running trials (agents.kernel)."""
+    from agents.kernel import fused_iteration  # numba loads only when the fused kernel runs
+
+    trials, n_units = z.shape[:2]
+    heights = np.zeros(n_units) if sets.heights is None else sets.heights
+    delta_sq, finite = np.empty(running.size), np.empty(running.size, bool)
+    fused_iteration(
+        z, lam.reshape(trials, n_units, -1), running, iterations, projections, delta_sq, finite,
+        sets.valid, sets.coop, sets.src_unit, sets.src_point, sets.n_r, sets.k, sets.c0, heights,
+        sets.hs_a, sets.hs_b, sets.eps, opts.algorithm == "ccgp", opts.schedule == "sequential",
+        opts.beta, opts.xi,
+    )
+    return delta_sq, finite
 
 
 def run_engine(
@@ -99,16 +133,9 @@ def run_engine(
             if running.size == 0:
                 residuals = residuals[:n]
                 break
-            sub = sets if running.size == trials else sets.take_trials(running)
-            z_run, lam_run, proj = _iterate(sub, z[running], lam[running], opts)
-            finite = np.all(np.isfinite(z_run), axis=(1, 2))
-            delta_sq = np.where(finite, np.sum((z_run - z[running]) ** 2, axis=(1, 2)), 0.0)
+            advance = _advance_fused if opts.kernel == "fused" else _advance_steps
+            delta_sq, finite = advance(sets, z, lam, running, iterations, projections, opts)
             residuals[n] = np.sum(np.sqrt(delta_sq)) / (trials * n_units)  # eq. 5.103
-            keep = finite[:, None, None]
-            z[running] = np.where(keep, z_run, z[running])
-            lam[running] = np.where(finite.reshape((-1,) + (1,) * (lam.ndim - 1)), lam_run, lam[running])
-            iterations[running] += 1
-            projections[running] += proj
             if step_norms is not None:
                 step_norms[running, n] = np.sqrt(delta_sq)
             if history is not None:
