@@ -116,6 +116,7 @@ def test_fused_engine_3d_matches_steps(algorithm):
     np.testing.assert_array_equal(fused.iterations, steps.iterations)
 
 
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")  # the reference meets inf / inf
 def test_fused_engine_drops_a_non_finite_trial_like_steps():
     sets, z0 = case_problem(0.1, True, "gaussian", trials=3, seed=2)
     c0 = sets.c0.copy()
