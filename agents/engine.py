@@ -10,6 +10,10 @@ Stopping rule: a trial stops when sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta, or at
 [choice, spec §4.4: delta = 1e-10 m^2, n_max = 1000]. Finished trials leave the batch, so the
 batch result equals a loop over single trials. The residual of eq. 5.103 is
 rho_n = (1 / (M N_V)) sum_m ||x^(n,m) - x^(n-1,m)||, with finished trials contributing 0.
+
+Kernels: ``fused`` (default) advances all running trials in one compiled pass (agents.kernel);
+``steps`` calls the step functions of agents/algorithms, the reference the fused kernel is tested
+against (tests/agents/test_kernel.py) and the code the distributed agents run.
 """
 
 from __future__ import annotations
