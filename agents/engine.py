@@ -11,9 +11,12 @@ Stopping rule: a trial stops when sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta, or at
 batch result equals a loop over single trials. The residual of eq. 5.103 is
 rho_n = (1 / (M N_V)) sum_m ||x^(n,m) - x^(n-1,m)||, with finished trials contributing 0.
 
-Kernels: ``fused`` (default) advances all running trials in one compiled pass (agents.kernel);
-``steps`` calls the step functions of agents/algorithms, the reference the fused kernel is tested
-against (tests/agents/test_kernel.py) and the code the distributed agents run.
+Kernels: ``fused`` advances all running trials in one compiled pass (agents.kernel); ``steps``
+calls the step functions of agents/algorithms, the reference the fused kernel is tested against
+(tests/agents/test_kernel.py) and the code the distributed agents run. ``auto`` (default) takes
+the fused kernel for batches of at least FUSED_MIN_TRIALS trials and the step functions below:
+compiling the kernel costs ~14 CPU s on a fresh checkout (then it loads from numba's cache in
+~1.5 s), which only a Monte Carlo batch earns back; a single run stays on the step functions.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from agents.sets import LambertianSets
 
 __all__ = ["EngineOptions", "run_engine", "STEPS"]
 
+FUSED_MIN_TRIALS = 64
+
 STEPS = {"csgp": csgp_step, "ccgp": ccgp_step}
 
 
@@ -45,7 +50,7 @@ class EngineOptions:
     delta: float = 1e-10
     max_iterations: int = 1000
     record_history: bool = False
-    kernel: Literal["fused", "steps"] = "fused"  # fused: agents.kernel; steps: the step functions
+    kernel: Literal["auto", "fused", "steps"] = "auto"  # fused: agents.kernel; steps: the step functions
 
 
 def initial_step_sizes(algorithm: str, trials: int, units: int, lambda0: float) -> np.ndarray:
@@ -130,6 +135,8 @@ def run_engine(
     history = [z.copy()] if opts.record_history else None
     step_norms = np.zeros((trials, opts.max_iterations)) if opts.record_history else None
 
+    fused = opts.kernel == "fused" or (opts.kernel == "auto" and trials >= FUSED_MIN_TRIALS)
+    advance = _advance_fused if fused else _advance_steps
     interrupted = False
     n = 0
     try:
@@ -137,7 +144,6 @@ def run_engine(
             if running.size == 0:
                 residuals = residuals[:n]
                 break
-            advance = _advance_fused if opts.kernel == "fused" else _advance_steps
             delta_sq, finite = advance(sets, z, lam, running, iterations, projections, opts)
             residuals[n] = np.sum(np.sqrt(delta_sq)) / (trials * n_units)  # eq. 5.103
             if step_norms is not None:

@@ -57,7 +57,7 @@ def _assert_same_run(r, x, iterations, status, projections, residuals):
 def test_fused_engine_matches_golden_numbers(case):
     power_w, algorithm, schedule, cooperative, noise = case
     sets, z0 = case_problem(power_w, cooperative, noise)
-    r = run_engine(sets, z0, EngineOptions(algorithm=algorithm, schedule=schedule))
+    r = run_engine(sets, z0, EngineOptions(algorithm=algorithm, schedule=schedule, kernel="fused"))
     name = case_name(*case)
     _assert_same_run(r, *(GOLDEN[f"{name}/{f}"] for f in ("x", "iterations", "status", "projections", "residuals")))
 
@@ -87,7 +87,7 @@ def _check_against_per_trial_loop(case, trials, seed):
     """
     power_w, algorithm, schedule, cooperative, noise = case
     sets, z0 = case_problem(power_w, cooperative, noise, trials=trials, seed=seed)
-    opts = EngineOptions(algorithm=algorithm, schedule=schedule)
+    opts = EngineOptions(algorithm=algorithm, schedule=schedule, kernel="fused")
     r = run_engine(sets, z0, opts)
     x, iterations, status, projections = _per_trial_reference(sets, z0, opts)
     dx = np.abs(r.x - x).max(axis=(1, 2))
@@ -115,7 +115,7 @@ def test_fused_engine_matches_per_trial_loop(case):
 @pytest.mark.parametrize("algorithm", ["csgp", "ccgp"])
 def test_fused_engine_history_and_step_norms_match_steps(algorithm):
     sets, z0 = case_problem(0.1, True, "gaussian", trials=4, seed=2)
-    opts = EngineOptions(algorithm=algorithm, max_iterations=60, record_history=True)
+    opts = EngineOptions(algorithm=algorithm, max_iterations=60, record_history=True, kernel="fused")
     fused, steps = run_engine(sets, z0, opts), run_engine(sets, z0, replace(opts, kernel="steps"))
     np.testing.assert_allclose(fused.history, steps.history, rtol=0, atol=X_ATOL_M)
     np.testing.assert_allclose(fused.extras["step_norms"], steps.extras["step_norms"], rtol=0, atol=1e-12)
@@ -129,7 +129,7 @@ def test_fused_engine_3d_matches_steps(algorithm):
     meas = draw_measurements(network, sc.truth, sc.noise_model(), seed=4, trials=5)
     sets = build_sets(network, meas, heights=None, cooperative=True, eps=sc.algorithm.epsilon)
     z0 = np.broadcast_to(closest_connected_led(network, sc.truth, dim=3, room=sc.room), (5, 2, 3)).copy()
-    opts = EngineOptions(algorithm=algorithm, max_iterations=300)
+    opts = EngineOptions(algorithm=algorithm, max_iterations=300, kernel="fused")
     fused, steps = run_engine(sets, z0, opts), run_engine(sets, z0, replace(opts, kernel="steps"))
     np.testing.assert_allclose(fused.x, steps.x, rtol=0, atol=X_ATOL_M)
     np.testing.assert_array_equal(fused.iterations, steps.iterations)
@@ -141,7 +141,7 @@ def test_fused_engine_drops_a_non_finite_trial_like_steps():
     c0 = sets.c0.copy()
     c0[1, 0, 0] = np.inf  # one broken measurement in trial 1: an infinite step
     broken = replace(sets, c0=c0)
-    opts = EngineOptions(max_iterations=50)
+    opts = EngineOptions(max_iterations=50, kernel="fused")
     fused, steps = run_engine(broken, z0, opts), run_engine(broken, z0, replace(opts, kernel="steps"))
     assert fused.status[1] == Status.NON_FINITE
     np.testing.assert_array_equal(fused.status, steps.status)
@@ -156,7 +156,7 @@ def test_fused_engine_interrupt_returns_valid_partial_result():
         if n == 5:
             raise KeyboardInterrupt
 
-    r = run_engine(sets, z0, EngineOptions(record_history=True), progress=stop_at_five)
+    r = run_engine(sets, z0, EngineOptions(record_history=True, kernel="fused"), progress=stop_at_five)
     assert r.extras["interrupted"]
     assert len(r.residuals) == 4 and r.history.shape[0] == 5
     assert np.all(np.isfinite(r.x)) and np.all(r.iterations == 5)
@@ -179,3 +179,16 @@ def test_kernel_constants_match_the_reference():
     assert HALFSPACE_TOL == defaults["tol"].default
     assert HALFSPACE_SWEEPS == defaults["max_sweeps"].default
     assert OMEGA_TOL_M == sets_module._OMEGA_TOL_M
+
+
+def test_engine_auto_kernel_compiles_only_for_monte_carlo_batches(monkeypatch):
+    """`auto` runs small batches on the step functions (no JIT cost) and large ones fused."""
+    from agents import engine
+
+    calls = []
+    original = engine._advance_fused
+    monkeypatch.setattr(engine, "_advance_fused", lambda *a: calls.append(1) or original(*a))
+    for trials in (1, engine.FUSED_MIN_TRIALS):
+        sets, z0 = case_problem(1.0, True, "gaussian", trials=trials, seed=2)
+        run_engine(sets, z0, EngineOptions(max_iterations=2))
+        assert bool(calls) == (trials >= engine.FUSED_MIN_TRIALS)

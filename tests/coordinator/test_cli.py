@@ -110,7 +110,7 @@ def test_bad_scenario_file_names_file_and_field(tmp_path, capsys):
 
 def test_sigint_leaves_valid_partial_output(tmp_path):
     """Ctrl-C during a long run: exit 130, summary marked incomplete, trace and recording readable."""
-    cmd = [sys.executable, "-m", "coordinator.cli", "run", "--trials", "400", "--algorithm", "ccgp",
+    cmd = [sys.executable, "-m", "coordinator.cli", "run", "--trials", "40", "--algorithm", "ccgp",
            "--set", "algorithm.max_iterations=100000", "--set", "algorithm.delta=0.0", "--out", str(tmp_path)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, "COLUMNS": "120"})
     try:
