@@ -22,7 +22,7 @@ from channel.measurements import draw_measurements
 from coordinator.metrics import position_errors
 from coordinator.scenario import Scenario
 
-__all__ = ["RunSpec", "RunOutcome", "Problem", "ESTIMATORS", "run_local", "bounds", "mle_rng"]
+__all__ = ["RunSpec", "RunOutcome", "Problem", "ESTIMATORS", "run_local", "bounds", "mle_rng", "initial_estimates"]
 
 
 @dataclass(frozen=True)
@@ -125,6 +125,11 @@ def _initial(scenario: Scenario, measurements: np.ndarray) -> np.ndarray:
         return strongest_led(network, measurements, dim=dim, room=room)
     z0 = closest_connected_led(network, scenario.truth, dim=dim, room=room)
     return np.broadcast_to(z0, (trials, *z0.shape)).copy()
+
+
+def initial_estimates(scenario: Scenario, measurements: np.ndarray) -> np.ndarray:
+    """(trials, units, dim) the scenario's starting points; the Zenoh engine starts from the same."""
+    return _initial(scenario, measurements)
 
 
 def run_local(

@@ -56,6 +56,8 @@ __all__ = [
     "UnitSpec",
     "PdSpec",
     "LedSpec",
+    "CommsSpec",
+    "FaultSpec",
 ]
 
 DEFAULT_SIGMA_W = 1.336e-8  # W, calibrated against the thesis (spec/seed004_ch5.md §6)
@@ -152,7 +154,7 @@ class AlgorithmSpec(_Model):
     xi: _Unit = 0.5
     beta: _Unit = 1e-3
     delta: _Positive = 1e-10  # m^2, stop when sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta
-    schedule: Literal["sequential", "synchronous"] = "sequential"
+    schedule: Literal["sequential", "synchronous", "asynchronous"] = "sequential"
     epsilon: _Positive = 1e-9  # the epsilon of eqs. 5.36/5.39
     init: Literal["closest-led", "strongest-led"] = "closest-led"
     mle_starts: Annotated[int, Field(ge=1)] = 100
@@ -204,6 +206,32 @@ class UnitSpec(_Model):
         return [pd.id or f"pd{k}" for k, pd in enumerate(self.pds, start=1)]
 
 
+class CommsSpec(_Model):
+    """[comms]: impairments of the estimate messages between agents, applied on receipt (seeded),
+    and the runtime's timing knobs (distributed engine only)."""
+
+    loss: Annotated[float, Field(ge=0, lt=1)] = 0.0  # probability that a received estimate is dropped
+    delay_ms: Annotated[float, Field(ge=0, le=10_000)] = 0.0  # fixed delivery delay
+    jitter_ms: Annotated[float, Field(ge=0, le=10_000)] = 0.0  # extra delay, uniform in [0, jitter_ms]
+    duplicate: Annotated[float, Field(ge=0, lt=1)] = 0.0  # probability that a message arrives twice
+    reorder: bool = False  # false: jittered messages from one sender still arrive in order
+    staleness_s: Annotated[float, Field(ge=0)] = 2.0  # keep a lost neighbour's estimate this long
+    resend_ms: Annotated[float, Field(gt=0)] = 20.0  # re-publish the latest estimate while waiting
+    period_ms: Annotated[float, Field(ge=0)] = 1.0  # asynchronous schedule: pause between updates
+    compute_jitter_ms: Annotated[float, Field(ge=0)] = 0.0  # asynchronous: extra random pause
+    lease_ms: Annotated[int, Field(ge=500, le=60_000)] = 2000  # Zenoh lease: a freeze shows in ~lease
+
+
+class FaultSpec(_Model):
+    """[[faults]]: unit ``unit`` crashes (killed) or freezes (stops, silent) when it has published
+    iteration ``at_iteration``; with ``restart_after_s`` it is restarted and rejoins."""
+
+    unit: _Id
+    kind: Literal["crash", "freeze"]
+    at_iteration: Annotated[int, Field(ge=0)]
+    restart_after_s: Annotated[float, Field(ge=0)] | None = None
+
+
 class ScenarioSpec(_Model):
     """A whole scenario file, section by section."""
 
@@ -212,6 +240,8 @@ class ScenarioSpec(_Model):
     algorithm: AlgorithmSpec = AlgorithmSpec()
     anchors: Annotated[list[AnchorSpec], Field(min_length=1)]
     units: Annotated[list[UnitSpec], Field(min_length=1)]
+    comms: CommsSpec = CommsSpec()
+    faults: list[FaultSpec] = []
 
 
 # The model behind each place in the file, keyed by the field names on the way there (list
@@ -226,9 +256,11 @@ _MODELS: dict[tuple[str, ...], type[_Model]] = {
     ("units",): UnitSpec,
     ("units", "pds"): PdSpec,
     ("units", "leds"): LedSpec,
+    ("comms",): CommsSpec,
+    ("faults",): FaultSpec,
 }
-_ARRAYS = {("anchors",), ("units",), ("units", "pds"), ("units", "leds")}
-_SECTION_DEFAULTS = {"noise": {"model": "gaussian", "sigma_w": DEFAULT_SIGMA_W}, "algorithm": {}}
+_ARRAYS = {("anchors",), ("units",), ("units", "pds"), ("units", "leds"), ("faults",)}
+_SECTION_DEFAULTS = {"noise": {"model": "gaussian", "sigma_w": DEFAULT_SIGMA_W}, "algorithm": {}, "comms": {}}
 
 
 # --- pydantic errors -> ScenarioError --------------------------------------------------------
@@ -395,6 +427,13 @@ def _check_ids(spec: ScenarioSpec, source: str) -> None:
     for j, u in enumerate(spec.units):
         _check_unique([(f"units[{j}].pds[{k}].id", pid) for k, pid in enumerate(u.pd_ids())], "PD", source)
         _check_unique([(f"units[{j}].leds[{n}].id", led.id) for n, led in enumerate(u.leds)], "LED", source)
+
+
+def _check_faults(spec: ScenarioSpec, source: str) -> None:
+    units = {u.id for u in spec.units}
+    for i, fault in enumerate(spec.faults):
+        if fault.unit not in units:
+            raise ScenarioError(source, f"faults[{i}].unit", f"unknown unit {fault.unit!r}")
 
 
 def _check_in_room(spec: ScenarioSpec, source: str) -> None:
@@ -581,7 +620,7 @@ def _override_targets(raw: dict[str, Any], key: str, source: str) -> list[tuple[
 
     parts = key.split(".")
     head = parts[0]
-    if head in ("scenario", "noise", "algorithm"):
+    if head in ("scenario", "noise", "algorithm", "comms"):
         fields = {n for path, cls in _MODELS.items() if path[:1] == (head,) for n in cls.model_fields}
         if len(parts) != 2 or parts[1] not in fields:
             raise bad(f"[{head}] has no key {'.'.join(parts[1:])!r}")
@@ -621,6 +660,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<dict>") -> Scenario
     except ValidationError as exc:
         raise _from_validation_error(exc, source) from None
     _check_ids(spec, source)
+    _check_faults(spec, source)
     _check_in_room(spec, source)
     listed = _listed_links(spec, source)
     _check_in_view(spec, listed, source)

@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from coordinator.cli_args import BadInput, add_scenario_args, fmt, progress_bar, scenario_from_args
+from coordinator.commands.run_zenoh import add_zenoh_args
 
 __all__ = ["register"]
 
@@ -21,11 +22,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_scenario_args(run)
     run.add_argument("--algorithm", choices=("csgp", "ccgp", "mle"), help="default: the scenario's")
     run.add_argument("--no-coop", action="store_true", help="use the ceiling links only")
-    run.add_argument("--engine", choices=("local",), default="local", help="execution engine")
+    run.add_argument("--engine", choices=("local", "zenoh"), default="local",
+                     help="execution engine: the in-process batched engine, or one agent per unit over Zenoh")
     run.add_argument("--trials", type=int, default=1, help="Monte Carlo trials (default 1)")
     run.add_argument("--seed", type=int, help="measurement seed (default: the scenario's)")
     run.add_argument("--out", default="out", help="output directory (default: ./out)")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_zenoh_args(run)
     run.set_defaults(handler=_cmd_run)
 
 
@@ -43,6 +46,12 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> int:
     out.mkdir(parents=True, exist_ok=True)
     spec = RunSpec(algorithm=args.algorithm, cooperative=False if args.no_coop else None,
                    trials=args.trials, seed=args.seed)
+    if args.engine == "zenoh":
+        from coordinator.commands.run_zenoh import run_zenoh
+
+        return run_zenoh(args, scenario, spec, out, console)
+    if scenario.algorithm.schedule == "asynchronous":
+        raise BadInput(f"{scenario.source}: algorithm.schedule: 'asynchronous' needs --engine zenoh")
     label = f"{spec.algorithm or scenario.algorithm.name} x {args.trials} trial(s)"
     show = not args.quiet and console.is_terminal
     with progress_bar(console, show, label) as tick:

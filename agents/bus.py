@@ -1,0 +1,234 @@
+"""The message bus a node talks to: a ``Bus`` protocol with a Zenoh and an in-memory implementation.
+
+After httpx's transports (STYLE.md §4): nodes see only ``publish``, ``subscribe``,
+``declare_token``, ``watch`` (liveliness) and ``aclose``. ``ZenohBus`` wraps one Zenoh session;
+``MemoryBus`` buses attached to one ``MemoryHub`` deliver to each other in-process, so runtime
+tests need no network.
+
+Handlers always run on the event loop of the bus's owner. Zenoh callbacks run on a Zenoh thread,
+so ``ZenohBus`` copies the payload and hands it over with ``call_soon_threadsafe``; it never blocks
+in a callback (the 256-deep FIFO ``put`` deadlock of spec/zenoh_rerun_stack_notes.md §3) and it
+undeclares every subscriber before closing its session (the exit hang).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+__all__ = ["Bus", "MessageHandler", "LivenessHandler", "MemoryHub", "MemoryBus", "ZenohBus", "zenoh_config",
+           "key_matches"]
+
+MessageHandler = Callable[[str, bytes], None]
+LivenessHandler = Callable[[str, bool], None]
+
+
+class Bus(Protocol):
+    """What a node needs from the network."""
+
+    def publish(self, key: str, payload: bytes) -> None: ...
+
+    def subscribe(self, key_expr: str, handler: MessageHandler) -> Callable[[], None]:
+        """handler(key, payload) for every later sample on key_expr; returns the unsubscriber."""
+
+    def declare_token(self, key: str) -> Callable[[], None]:
+        """Declare a liveliness token; returns the function that undeclares it."""
+
+    def watch(self, key_expr: str, handler: LivenessHandler) -> None:
+        """handler(key, alive) for tokens present now and every later change."""
+
+    async def aclose(self) -> None: ...
+
+
+def key_matches(key_expr: str, key: str) -> bool:
+    """Zenoh key-expression matching for concrete keys: ``*`` one chunk, ``**`` any number."""
+
+    def match(p: list[str], k: list[str]) -> bool:
+        if not p:
+            return not k
+        if p[0] == "**":
+            return any(match(p[1:], k[i:]) for i in range(len(k) + 1))
+        return bool(k) and (p[0] == "*" or p[0] == k[0]) and match(p[1:], k[1:])
+
+    return match(key_expr.split("/"), key.split("/"))
+
+
+# --- in memory ---------------------------------------------------------------------------------
+
+
+class MemoryHub:
+    """The shared medium of a set of ``MemoryBus`` instances on one event loop."""
+
+    def __init__(self) -> None:
+        self.subscribers: list[tuple[MemoryBus, str, MessageHandler]] = []
+        self.watchers: list[tuple[MemoryBus, str, LivenessHandler]] = []
+        self.tokens: dict[str, int] = {}
+        self.published: list[tuple[str, bytes]] = []
+
+    def bus(self) -> MemoryBus:
+        return MemoryBus(self)
+
+    def _deliver(self, key: str, payload: bytes) -> None:
+        self.published.append((key, payload))
+        loop = asyncio.get_running_loop()
+        for _, expr, handler in list(self.subscribers):
+            if key_matches(expr, key):
+                loop.call_soon(handler, key, payload)
+
+    def _token(self, key: str, alive: bool) -> None:
+        self.tokens[key] = self.tokens.get(key, 0) + (1 if alive else -1)
+        loop = asyncio.get_running_loop()
+        for _, expr, handler in list(self.watchers):
+            if key_matches(expr, key):
+                loop.call_soon(handler, key, alive)
+
+
+class MemoryBus:
+    """A ``Bus`` on a ``MemoryHub``; delivery is asynchronous (next loop iteration), like Zenoh."""
+
+    def __init__(self, hub: MemoryHub) -> None:
+        self.hub = hub
+        self._tokens: set[str] = set()
+        self.closed = False
+
+    def publish(self, key: str, payload: bytes) -> None:
+        if not self.closed:
+            self.hub._deliver(key, bytes(payload))
+
+    def subscribe(self, key_expr: str, handler: MessageHandler) -> Callable[[], None]:
+        entry = (self, key_expr, handler)
+        self.hub.subscribers.append(entry)
+
+        def unsubscribe() -> None:
+            if entry in self.hub.subscribers:
+                self.hub.subscribers.remove(entry)
+
+        return unsubscribe
+
+    def declare_token(self, key: str) -> Callable[[], None]:
+        self._tokens.add(key)
+        self.hub._token(key, True)
+
+        def undeclare() -> None:
+            if key in self._tokens:
+                self._tokens.discard(key)
+                self.hub._token(key, False)
+
+        return undeclare
+
+    def watch(self, key_expr: str, handler: LivenessHandler) -> None:
+        self.hub.watchers.append((self, key_expr, handler))
+        loop = asyncio.get_running_loop()
+        for key, count in self.hub.tokens.items():
+            if count > 0 and key_matches(key_expr, key):
+                loop.call_soon(handler, key, True)
+
+    async def aclose(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        for key in list(self._tokens):
+            self._tokens.discard(key)
+            self.hub._token(key, False)
+        self.hub.subscribers = [s for s in self.hub.subscribers if s[0] is not self]
+        self.hub.watchers = [w for w in self.hub.watchers if w[0] is not self]
+
+
+# --- zenoh -------------------------------------------------------------------------------------
+
+
+def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: Sequence[str] = (),
+                 lease_ms: int = 2000):
+    """A Zenoh config with multicast scouting off and explicit endpoints only.
+
+    The lease (``transport/link/tx/lease``) bounds how long a frozen peer stays alive: 2 s makes a
+    freeze visible in under 3 s (spec/zenoh_rerun_stack_notes.md, liveliness timings).
+    """
+    import zenoh
+
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("scouting/gossip/enabled", "false" if mode == "client" else "true")
+    c.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    c.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    c.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    c.insert_json5("transport/link/tx/keep_alive", "4")
+    return c
+
+
+class ZenohBus:
+    """A ``Bus`` over one Zenoh session (opened here, closed by ``aclose``)."""
+
+    def __init__(self, config, loop: asyncio.AbstractEventLoop | None = None) -> None:
+        import zenoh
+
+        self._zenoh = zenoh
+        self._loop = loop or asyncio.get_running_loop()
+        self.session = zenoh.open(config)
+        self._subscribers: list = []
+        self._tokens: list = []
+        self._publishers: dict[str, object] = {}
+        self.closed = False
+
+    def publish(self, key: str, payload: bytes) -> None:
+        if self.closed:
+            return
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._publishers[key] = self.session.declare_publisher(key)
+        pub.put(payload)
+
+    def _post(self, handler: Callable[..., None], *args: object) -> None:
+        try:
+            self._loop.call_soon_threadsafe(handler, *args)
+        except RuntimeError:  # the loop has closed: the node is gone, drop the sample
+            pass
+
+    def subscribe(self, key_expr: str, handler: MessageHandler) -> Callable[[], None]:
+        def on_sample(sample) -> None:
+            self._post(handler, str(sample.key_expr), sample.payload.to_bytes())
+
+        cb = self._zenoh.handlers.Callback(on_sample, indirect=False)
+        sub = self.session.declare_subscriber(key_expr, cb)
+        self._subscribers.append(sub)
+
+        def unsubscribe() -> None:
+            if sub in self._subscribers and not self.closed:
+                self._subscribers.remove(sub)
+                sub.undeclare()
+
+        return unsubscribe
+
+    def declare_token(self, key: str) -> Callable[[], None]:
+        token = self.session.liveliness().declare_token(key)
+        self._tokens.append(token)
+        done = []
+
+        def undeclare() -> None:
+            if not done and not self.closed:
+                done.append(True)
+                token.undeclare()
+
+        return undeclare
+
+    def watch(self, key_expr: str, handler: LivenessHandler) -> None:
+        put = self._zenoh.SampleKind.PUT
+
+        def on_change(sample) -> None:
+            self._post(handler, str(sample.key_expr), sample.kind == put)
+
+        cb = self._zenoh.handlers.Callback(on_change, indirect=False)
+        self._subscribers.append(self.session.liveliness().declare_subscriber(key_expr, cb, history=True))
+
+    async def aclose(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        for sub in reversed(self._subscribers):
+            sub.undeclare()
+        for pub in self._publishers.values():
+            pub.undeclare()
+        self.session.close()
