@@ -29,6 +29,7 @@ group, and the bus is closed by the caller's exit stack.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import dataclasses
 import time
 from collections.abc import Callable
@@ -227,10 +228,9 @@ class Agent:
             wait = 0.25 if deadline is None else min(0.25, max(0.0, deadline - self.clock()))
             if deadline is not None and wait <= 0.0:
                 raise TimeoutError
-            try:
-                await asyncio.wait_for(self._changed.wait(), wait)
-            except TimeoutError:
-                pass
+            with contextlib.suppress(TimeoutError):  # asyncio.timeout, unlike wait_for, never eats a cancel
+                async with asyncio.timeout(wait):
+                    await self._changed.wait()
 
     # --- the run -------------------------------------------------------------------------------
     async def run(self) -> dict[str, int]:

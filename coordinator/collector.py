@@ -12,6 +12,7 @@ reports idle and no busy estimate has arrived for ``QUIET_S``, or all reached n_
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field, replace
@@ -168,10 +169,9 @@ class Collector:
             if deadline is not None and self.clock() >= deadline:
                 return False
             self._changed.clear()
-            try:
-                await asyncio.wait_for(self._changed.wait(), 0.05)
-            except TimeoutError:
-                pass
+            with contextlib.suppress(TimeoutError):  # asyncio.timeout, unlike wait_for, never eats a cancel
+                async with asyncio.timeout(0.05):
+                    await self._changed.wait()
         return True
 
     def members(self) -> list[str]:
@@ -197,8 +197,13 @@ class Collector:
 
     async def drive_rounds(self, on_round: Callable[[int], Awaitable[None]],
                            progress: Callable[[int, list[str]], None] | None = None,
-                           history: list | None = None) -> RoundsResult:
-        """The round barrier; ``history`` (a list) is filled as rounds complete, for partial output."""
+                           history: list | None = None,
+                           settle: Callable[[], Awaitable[bool]] | None = None) -> RoundsResult:
+        """The round barrier; ``history`` (a list) is filled as rounds complete, for partial output.
+
+        settle, if given, is awaited before the run is declared converged; True (a unit came back)
+        means the rounds go on.
+        """
         history = [] if history is None else history
         z = self.z0.copy()
         history.append(z.copy())
@@ -223,7 +228,7 @@ class Collector:
             n += 1
             if progress is not None:
                 progress(n, members)
-            if delta_sq < self.delta:
+            if delta_sq < self.delta and not (settle is not None and await settle()):
                 converged = True
                 break
             if n >= self.max_iterations:

@@ -106,6 +106,18 @@ class _Faults:
         await self.sup.restart(unit)
         event["restarted_t_s"] = round(time.monotonic() - self.t0, 4)
 
+    async def settle(self, collector: Collector, timeout_s: float) -> bool:
+        """Before convergence is declared: wait for pending restarts to rejoin; True if one did."""
+        waiting = [e["unit"] for e in self.events if e["restart_after_s"] is not None and not e.get("rejoined")]
+        if not waiting:
+            return False
+        await asyncio.gather(*self.restarts, return_exceptions=True)
+        await collector.until(lambda: all(collector.records[u].ready for u in waiting), timeout_s)
+        for e in self.events:
+            if e["unit"] in waiting:
+                e["rejoined"] = collector.records[e["unit"]].ready
+        return any(collector.records[u].ready for u in waiting)
+
 
 async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress: Progress | None) -> DistributedOutcome:
     algo = scenario.algorithm
@@ -152,7 +164,8 @@ async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress:
                         raise TimeoutError(f"units not ready after {opts.ready_timeout_s:g} s: {', '.join(missing)}")
                     if algo.schedule == "asynchronous":
                         return await collector.drive_asynchronous(faults.at, tick)
-                    return await collector.drive_rounds(lambda n: _round_faults(faults, collector, n), tick, history)
+                    return await collector.drive_rounds(lambda n: _round_faults(faults, collector, n), tick, history,
+                                                        lambda: faults.settle(collector, opts.ready_timeout_s))
                 except Exception as exc:  # reported as the stop reason; the nodes still get shut down
                     return exc
 

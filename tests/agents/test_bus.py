@@ -1,0 +1,64 @@
+"""The Bus implementations: key matching, in-memory delivery and liveliness, and Zenoh over loopback."""
+
+import asyncio
+
+import pytest
+
+from agents.bus import MemoryHub, ZenohBus, key_matches, zenoh_config
+from coordinator.launch import free_loopback_endpoint
+
+
+@pytest.mark.parametrize("expr, key, ok", [
+    ("a/*/c", "a/b/c", True), ("a/*", "a/b/c", False), ("a/**", "a/b/c", True), ("a/**/c", "a/c", True),
+    ("a/b", "a/b", True), ("a/b", "a/c", False), ("vlpnet/r1/est/*", "vlpnet/r2/est/V1", False),
+])
+def test_key_matches_follows_zenoh_wildcards(expr, key, ok):
+    assert key_matches(expr, key) is ok
+
+
+async def test_memory_bus_delivers_to_matching_subscribers_only():
+    hub = MemoryHub()
+    a, b = hub.bus(), hub.bus()
+    got = []
+    unsubscribe = b.subscribe("x/*", lambda k, p: got.append((k, p)))
+    b.subscribe("y/*", lambda k, p: got.append(("wrong", p)))
+    a.publish("x/1", b"one")
+    await asyncio.sleep(0)
+    unsubscribe()
+    a.publish("x/2", b"two")
+    await asyncio.sleep(0)
+    assert got == [("x/1", b"one")]
+
+
+async def test_memory_bus_tokens_are_seen_with_history_and_on_close():
+    hub = MemoryHub()
+    a, b = hub.bus(), hub.bus()
+    a.declare_token("alive/agent/V1")
+    seen = []
+    b.watch("alive/agent/*", lambda k, alive: seen.append((k, alive)))
+    await asyncio.sleep(0)
+    await a.aclose()
+    await asyncio.sleep(0)
+    assert seen == [("alive/agent/V1", True), ("alive/agent/V1", False)]
+
+
+async def test_zenoh_bus_router_and_clients_deliver_and_report_liveliness():
+    ep = free_loopback_endpoint()
+    hub = ZenohBus(zenoh_config(mode="router", listen=[ep]))
+    a = ZenohBus(zenoh_config(mode="client", connect=[ep]))
+    b = ZenohBus(zenoh_config(mode="client", connect=[ep]))
+    try:
+        got, seen = asyncio.Queue(), asyncio.Queue()
+        b.subscribe("t/est/*", lambda k, p: got.put_nowait((k, p)))
+        hub.watch("t/alive/*", lambda k, alive: seen.put_nowait((k, alive)))
+        undeclare = a.declare_token("t/alive/a")
+        assert await asyncio.wait_for(seen.get(), 10) == ("t/alive/a", True)
+        for i in range(300):  # more than the 256-deep FIFO that deadlocks a blocking handler
+            a.publish("t/est/a", bytes([i % 256]))
+        items = [await asyncio.wait_for(got.get(), 10) for _ in range(300)]
+        assert [p[0] for _, p in items] == [i % 256 for i in range(300)]
+        undeclare()
+        assert await asyncio.wait_for(seen.get(), 10) == ("t/alive/a", False)
+    finally:
+        for bus in (b, a, hub):
+            await bus.aclose()

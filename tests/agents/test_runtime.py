@@ -1,0 +1,105 @@
+"""Agents on a MemoryBus: scripted messages in, estimates out; whole runs equal the local engine."""
+
+import asyncio
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from agents.bus import MemoryHub
+from agents.runtime import Agent
+from agents.wire import Keys, decode_est, encode_beacon, encode_meas, encode_round, encode_stop, pack
+from anchors.node import beacons_of
+from channel.service import Medium
+from coordinator.agent_specs import agent_specs
+from coordinator.cli_args import DEFAULT_SCENARIO
+from coordinator.collector import Collector
+from coordinator.nodes import run_node
+from coordinator.runner import RunSpec, run_local
+from coordinator.scenario import load_scenario
+
+RUN = "mem"
+
+
+def _scenario(**over):
+    sc = load_scenario(DEFAULT_SCENARIO)
+    return sc.with_overrides(over) if over else sc
+
+
+async def _memory_run(sc, timeout_s=60.0):
+    """Medium, beacons, agents and collector on one MemoryHub; returns (collector, result)."""
+    hub, keys = MemoryHub(), Keys(RUN)
+    x0 = run_local(sc).init[0]
+    specs = agent_specs(sc, x0, algorithm=sc.algorithm.name, cooperative=True, seed=sc.seed)
+    collector = Collector(hub.bus(), keys, specs, x0)
+    collector.attach()
+    async with asyncio.timeout(timeout_s), asyncio.TaskGroup() as tg:
+        tg.create_task(run_node("medium", hub.bus(), RUN, Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed)))
+        for b in beacons_of(sc.network()):
+            tg.create_task(run_node("anchor", hub.bus(), RUN, b))
+        for u in specs:
+            tg.create_task(run_node("agent", hub.bus(), RUN, u))
+        assert await collector.wait_ready(10.0) == []
+
+        async def nothing(n):
+            return None
+
+        if sc.algorithm.schedule == "asynchronous":
+            result = await collector.drive_asynchronous(lambda u, n: nothing(n))
+        else:
+            result = await collector.drive_rounds(nothing)
+        collector.stopping = True
+        collector.bus.publish(keys.stop, encode_stop("done"))
+    return collector, result
+
+
+@pytest.mark.parametrize("schedule", ["synchronous", "sequential"])
+async def test_memory_run_equals_local_engine(schedule):
+    sc = _scenario(**{"algorithm.schedule": schedule, "algorithm.max_iterations": 300})
+    loc = run_local(sc)
+    collector, r = await _memory_run(sc)
+    hist = r.history[:, :, :2]
+    assert hist.shape == loc.result.history[:, 0].shape
+    assert_allclose(hist, loc.result.history[:, 0], rtol=0, atol=1e-9)
+    assert r.converged == bool(loc.result.converged[0])
+
+
+async def test_memory_run_asynchronous_converges_near_the_gauss_seidel_result():
+    """Gossip with fast messages behaves like the sequential (Gauss-Seidel) order: same limit to ~1 cm."""
+    sc = _scenario(**{"algorithm.schedule": "asynchronous"})
+    seq = run_local(sc.with_overrides({"algorithm.schedule": "sequential"}))
+    collector, r = await _memory_run(sc)
+    assert r.converged
+    assert_allclose(r.history[-1, :, :2], seq.result.x[0], rtol=0, atol=0.02)
+
+
+async def test_agent_publishes_its_start_then_steps_on_round():
+    """Script the coordinator, medium and beacons by hand around one agent."""
+    sc = _scenario(**{"algorithm.schedule": "synchronous"})
+    x0 = run_local(sc).init[0]
+    spec = agent_specs(sc, x0, algorithm="csgp", cooperative=False, seed=sc.seed)["V1"]
+    hub, keys = MemoryHub(), Keys(RUN)
+    me, out = hub.bus(), []
+    me.subscribe(keys.est("V1"), lambda k, p: out.append(decode_est(p)))
+    agent = Agent(hub.bus(), RUN, "V1")
+    task = asyncio.ensure_future(agent.run())
+    await asyncio.sleep(0.01)
+    me.publish(keys.spec("V1"), pack(spec.to_wire()))
+    await asyncio.sleep(0.02)
+    names, rss = Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed).measurements("V1")
+    me.publish(keys.meas("V1"), encode_meas("V1", 0, names, rss))
+    for b in beacons_of(sc.network()):
+        me.publish(keys.anchor(b.anchor_id), encode_beacon(b.anchor_id, b.position, b.normal, b.power_w, b.order))
+    for n in range(3):
+        me.publish(keys.round, encode_round(n, ["V1"]))
+        await asyncio.sleep(0.02)
+    me.publish(keys.stop, encode_stop("test"))
+    counters = await asyncio.wait_for(task, 5)
+    iters = sorted({m["iter"] for m in out})
+    assert iters == [0, 1, 2, 3]
+    assert_allclose(next(m["x"] for m in out if m["iter"] == 0)[:2], x0[0], rtol=0, atol=0)
+    local = run_local(sc.with_overrides({"algorithm.max_iterations": 3}), RunSpec(cooperative=False))
+    for n in (1, 2, 3):
+        x = next(m["x"] for m in out if m["iter"] == n)
+        assert_allclose(x[:2], local.result.history[n, 0, 0], rtol=0, atol=1e-12)
+    assert counters["invalid"] == 0 and counters["sent"] >= 4
