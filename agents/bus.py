@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 __all__ = ["Bus", "MessageHandler", "LivenessHandler", "MemoryHub", "MemoryBus", "ZenohBus", "zenoh_config",
-           "key_matches"]
+           "key_matches", "open_zenoh_bus"]
 
 MessageHandler = Callable[[str, bytes], None]
 LivenessHandler = Callable[[str, bool], None]
@@ -232,3 +232,20 @@ class ZenohBus:
         for pub in self._publishers.values():
             pub.undeclare()
         self.session.close()
+
+
+async def open_zenoh_bus(make_config: Callable[[], object], *, wait_s: float) -> ZenohBus:
+    """A ``ZenohBus``, retrying for up to wait_s while the endpoint is not up yet (a client cannot
+    open a session before the router it connects to listens)."""
+    import time
+
+    import zenoh
+
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            return ZenohBus(make_config())
+        except zenoh.ZError:
+            if time.monotonic() >= deadline:
+                raise
+            await asyncio.sleep(0.5)

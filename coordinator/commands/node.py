@@ -27,6 +27,7 @@ def _bus_args(p: argparse.ArgumentParser) -> None:
                    help="also listen here (implies --mode peer); default: listen nowhere")
     p.add_argument("--mode", choices=("client", "peer"), help="Zenoh mode (default: client, or peer with --listen)")
     p.add_argument("--lease-ms", type=int, default=2000, help="Zenoh lease in ms; a hung node is noticed after it")
+    p.add_argument("--wait", type=float, default=60.0, help="keep trying to reach the hub for this many s (default 60)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -75,7 +76,7 @@ def _nodes(args: argparse.Namespace) -> list[tuple[str, object]]:
 
 
 def _cmd_node(args: argparse.Namespace, console: Console) -> int:
-    from agents.bus import ZenohBus, zenoh_config
+    from agents.bus import open_zenoh_bus, zenoh_config
     from agents.wire import Keys
     from coordinator.nodes import run_node
 
@@ -94,9 +95,10 @@ def _cmd_node(args: argparse.Namespace, console: Console) -> int:
         buses = []
         try:
             for _ in nodes:
-                buses.append(ZenohBus(zenoh_config(mode=mode, listen=args.listen if not buses else (),
-                                                   connect=args.connect, lease_ms=args.lease_ms)))
-        except Exception as exc:  # zenoh.ZError: a malformed or unusable endpoint
+                listen = args.listen if not buses else ()
+                buses.append(await open_zenoh_bus(lambda: zenoh_config(
+                    mode=mode, listen=listen, connect=args.connect, lease_ms=args.lease_ms), wait_s=args.wait))
+        except Exception as exc:  # zenoh.ZError: a malformed endpoint, or the hub never came up
             for b in buses:
                 await b.aclose()
             raise BadInput(f"--connect/--listen: {exc}") from None
