@@ -184,8 +184,10 @@ async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress:
             collector.stopping = True
             hub.publish(keys.stop, encode_stop(stop_reason))
             live = [u for u in collector.units if collector.records[u].alive]
-            await collector.until(lambda: all(collector.records[u].counters.get("reports") for u in live), 2.0)
-            await sup.aclose()
+            hurry = stop_reason == "interrupted"  # SIGINT: every process must be gone within 5 s
+            await collector.until(lambda: all(collector.records[u].counters.get("reports") for u in live),
+                                  0.5 if hurry else 2.0)
+            await sup.aclose(grace_s=1.5 if hurry else 2.0)
     finally:
         with contextlib.suppress(RuntimeError, ValueError):
             loop.remove_signal_handler(signal.SIGINT)
