@@ -1,0 +1,144 @@
+"""The "runtime" benchmark suite: the distributed runtime against the in-process engine.
+
+For each N (agents) on a generated grid scenario (``coordinator.grid_scenario``: a grid of ceiling
+LEDs, units at random, each hearing its k = 4 nearest neighbours), synchronous schedule, a fixed
+number of rounds: rounds per second, per-round latency (median, p99), messages and estimate bytes
+per agent per round, and the peak RSS. Engines: Zenoh in tasks (N = 2, 20, 100, 200), Zenoh in
+processes (N = 2, 20), and the local engine (every N); plus the ratio zenoh/local of the median
+round latency. Every configuration runs in a fresh interpreter so that its peak memory is its own.
+Figures are printed and returned, never asserted.
+
+    python -m benchmarks.runtime_bench [--quick] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+__all__ = ["run", "add_arguments", "measure_one"]
+
+TASK_UNITS = (2, 20, 100, 200)
+PROCESS_UNITS = (2, 20)
+ROUNDS = 50
+QUICK = {"tasks": (2, 20), "processes": (2,), "rounds": 10}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quick", action="store_true", help="small N and 10 rounds (a smoke run)")
+    p.add_argument("--rounds", type=int, help=f"rounds per configuration (default {ROUNDS})")
+    p.add_argument("--json", help="also write the figures to this JSON file")
+
+
+def _scenario(units: int, rounds: int):
+    from coordinator.grid_scenario import grid_scenario
+    from coordinator.scenario import scenario_from_dict
+
+    data = grid_scenario(units, k=min(4, units - 1), seed=1, schedule="synchronous", max_iterations=rounds)
+    data["algorithm"]["delta"] = 5e-324  # run every round: no early stop
+    return scenario_from_dict(data, source=f"grid-{units}")
+
+
+def _latencies(stamps: list[float]) -> dict[str, float]:
+    d = np.diff(np.asarray(stamps))
+    if d.size == 0:
+        return {"rounds_per_s": float("nan"), "round_median_ms": float("nan"), "round_p99_ms": float("nan")}
+    return {"rounds_per_s": float(d.size / np.sum(d)), "round_median_ms": float(np.median(d) * 1e3),
+            "round_p99_ms": float(np.quantile(d, 0.99) * 1e3)}
+
+
+def measure_one(engine: str, units: int, rounds: int) -> dict[str, Any]:
+    """One configuration in this interpreter: engine "local", "tasks" or "processes"."""
+    from agents.wire import encode_est
+
+    sc = _scenario(units, rounds)
+    stamps: list[float] = []
+    out: dict[str, Any] = {"engine": engine, "units": units}
+    start = time.perf_counter()
+    if engine == "local":
+        from coordinator.runner import RunSpec, run_local
+
+        run_local(sc, RunSpec(record_history=False), progress=lambda n, total: stamps.append(time.perf_counter()))
+    else:
+        from coordinator.launch import LaunchOptions, run_distributed
+
+        dist = run_distributed(sc, options=LaunchOptions(processes=engine == "processes", timeout_s=1800),
+                               progress=lambda n, total, alive, msgs: stamps.append(time.perf_counter()))
+        done = dist.outcome.result.iterations[0]
+        sent = np.array([u["sent"] for u in dist.units.values()], float)
+        est_bytes = len(encode_est("V100", 999, 999, [1.5, 2.5, 1.0], prev=[1.5, 2.5, 1.0], lam=[0.25]))
+        out.update(stop_reason=dist.stop_reason, messages_per_agent_round=float(sent.mean() / max(done, 1)),
+                   received_per_agent_round=float(np.mean([u["received"] for u in dist.units.values()]) / max(done, 1)),
+                   bytes_per_agent_round=float(sent.mean() / max(done, 1) * est_bytes), est_payload_bytes=est_bytes)
+    out["wall_s"] = time.perf_counter() - start
+    out.update(_latencies(stamps))
+    rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    out["peak_rss_mb"] = rss_kb / 1024.0
+    if engine == "processes":
+        out["peak_child_rss_mb"] = child_kb / 1024.0  # the largest single node process
+    return out
+
+
+def _isolated(engine: str, units: int, rounds: int) -> dict[str, Any]:
+    """measure_one in a fresh interpreter (its own peak memory)."""
+    cmd = [sys.executable, "-m", "benchmarks.runtime_bench", "--one", engine, str(units), str(rounds)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
+    if proc.returncode != 0:
+        return {"engine": engine, "units": units, "error": proc.stderr.strip().splitlines()[-1:]}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run(args: argparse.Namespace | None = None) -> dict[str, Any]:
+    """Run the suite; returns {"rows": [...], "ratios": {N: zenoh/local median latency}}."""
+    quick = bool(getattr(args, "quick", False))
+    rounds = getattr(args, "rounds", None) or (QUICK["rounds"] if quick else ROUNDS)
+    tasks = QUICK["tasks"] if quick else TASK_UNITS
+    procs = QUICK["processes"] if quick else PROCESS_UNITS
+    plan = [("local", n) for n in tasks] + [("tasks", n) for n in tasks] + [("processes", n) for n in procs]
+    rows = []
+    for engine, n in plan:
+        row = _isolated(engine, n, rounds)
+        rows.append(row)
+        print(_line(row), flush=True)
+    local = {r["units"]: r for r in rows if r["engine"] == "local" and "error" not in r}
+    ratios = {f"{r['engine']}/local N={r['units']}": r["round_median_ms"] / local[r["units"]]["round_median_ms"]
+              for r in rows if r["engine"] != "local" and "error" not in r and r["units"] in local}
+    for name, ratio in ratios.items():
+        print(f"ratio {name}: {ratio:.1f}x median round latency")
+    return {"suite": "runtime", "rounds": rounds, "rows": rows, "ratios": ratios}
+
+
+def _line(r: dict[str, Any]) -> str:
+    if "error" in r:
+        return f"{r['engine']:9s} N={r['units']:4d}  failed: {r['error']}"
+    extra = (f"  {r['messages_per_agent_round']:.2f} msg and {r['bytes_per_agent_round']:.0f} B sent/agent/round,"
+             f" {r['received_per_agent_round']:.2f} msg received" if "messages_per_agent_round" in r else "")
+    return (f"{r['engine']:9s} N={r['units']:4d}  {r['rounds_per_s']:8.1f} rounds/s  median {r['round_median_ms']:8.2f} ms"
+            f"  p99 {r['round_p99_ms']:8.2f} ms  peak RSS {r['peak_rss_mb']:.0f} MB{extra}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.runtime_bench", description=__doc__.split("\n\n")[0])
+    add_arguments(p)
+    p.add_argument("--one", nargs=3, metavar=("ENGINE", "N", "ROUNDS"), help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.one:
+        print(json.dumps(measure_one(args.one[0], int(args.one[1]), int(args.one[2]))))
+        return 0
+    result = run(args)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(result, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

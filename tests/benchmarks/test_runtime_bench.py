@@ -1,0 +1,15 @@
+"""The runtime benchmark runs and reports every figure (values are printed, never asserted)."""
+
+import math
+
+from benchmarks.runtime_bench import measure_one
+
+
+def test_runtime_bench_reports_every_figure_for_both_engines():
+    local = measure_one("local", 2, 5)
+    tasks = measure_one("tasks", 2, 5)
+    for row in (local, tasks):
+        assert {"rounds_per_s", "round_median_ms", "round_p99_ms", "peak_rss_mb", "wall_s"} <= set(row)
+        assert math.isfinite(row["round_median_ms"]) and row["peak_rss_mb"] > 0
+    assert tasks["stop_reason"] == "max_iterations"
+    assert tasks["messages_per_agent_round"] >= 1.0 and tasks["bytes_per_agent_round"] >= tasks["est_payload_bytes"]
