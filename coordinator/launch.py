@@ -56,6 +56,7 @@ class LaunchOptions:
     processes: bool = False  # one OS process per node instead of asyncio tasks
     run_id: str | None = None  # default: a random id
     listen: tuple[str, ...] = ()  # hub endpoints; default: a free loopback port
+    connect: tuple[str, ...] = ()  # routers the hub connects to (e.g. a zenohd)
     remote: tuple[str, ...] = ()  # nodes started by hand: unit ids, anchor ids or "medium"
     timeout_s: float = 600.0  # wall-clock limit of the iterations
     ready_timeout_s: float = 60.0  # how long to wait for every agent to be ready
@@ -135,7 +136,7 @@ async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress:
     keys = Keys(run_id)
     listen = opts.listen or (free_loopback_endpoint(),)
     lease_ms = scenario.spec.comms.lease_ms
-    hub = ZenohBus(zenoh_config(mode="router", listen=listen, lease_ms=lease_ms))
+    hub = ZenohBus(zenoh_config(mode="router", listen=listen, connect=opts.connect, lease_ms=lease_ms))
     collector = Collector(hub, keys, specs, z0[0])
     collector.attach()
     start = time.perf_counter()

@@ -31,6 +31,8 @@ def add_zenoh_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--run-id", help="key prefix vlpnet/<run-id>/ (default: random); hand-run nodes need it")
     g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
                    help="hub endpoint, e.g. tcp/198.18.0.1:7447 (default: a free tcp/127.0.0.1 port; repeatable)")
+    g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="also connect the hub to this router (e.g. a zenohd), repeatable")
     g.add_argument("--remote", action="append", default=[], metavar="NODE",
                    help="a node started by hand elsewhere (unit id, anchor id or 'medium'); repeatable")
     g.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of the run in s (default 600)")
@@ -71,7 +73,7 @@ def run_zenoh(args: argparse.Namespace, scenario: Scenario, spec: RunSpec, out: 
         raise BadInput(f"--remote {unknown[0]!r}: not a unit, an anchor or 'medium'")
     try:
         options = LaunchOptions(processes=args.processes, run_id=args.run_id, listen=tuple(args.listen),
-                                remote=tuple(args.remote), timeout_s=args.timeout, ready_timeout_s=args.ready_timeout)
+                                connect=tuple(args.connect), remote=tuple(args.remote), timeout_s=args.timeout, ready_timeout_s=args.ready_timeout)
         with _progress(console, not args.quiet and console.is_terminal) as tick:
             dist = run_distributed(scenario, spec, options, progress=tick)
     except ValueError as exc:  # a bad run id or endpoint

@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 
 from agents.bus import MemoryHub
 from agents.runtime import Agent
-from agents.wire import Keys, decode_est, encode_beacon, encode_meas, encode_round, encode_stop, pack
+from agents.wire import Keys, decode_est, encode_beacon, encode_est, encode_meas, encode_round, encode_stop, pack
 from anchors.node import beacons_of
 from channel.service import Medium
 from coordinator.agent_specs import agent_specs
@@ -103,3 +103,54 @@ async def test_agent_publishes_its_start_then_steps_on_round():
         x = next(m["x"] for m in out if m["iter"] == n)
         assert_allclose(x[:2], local.result.history[n, 0, 0], rtol=0, atol=1e-12)
     assert counters["invalid"] == 0 and counters["sent"] >= 4
+
+
+async def test_agent_drops_a_lost_neighbours_sets_after_the_staleness_limit():
+    """V2's token goes: V1 keeps using its last estimate, then (after staleness_s) steps without it."""
+    import dataclasses
+
+    from agents.algorithms.csgp import csgp_step
+    from agents.sets import build_sets
+    from channel.measurements import draw_measurements
+
+    sc = _scenario(**{"algorithm.schedule": "synchronous"})
+    x0 = run_local(sc).init[0]
+    spec = agent_specs(sc, x0, algorithm="csgp", cooperative=True, seed=sc.seed)["V1"]
+    spec = dataclasses.replace(spec, comms=dataclasses.replace(spec.comms, staleness_s=0.05))
+    hub, keys = MemoryHub(), Keys(RUN)
+    me, out = hub.bus(), []
+    me.subscribe(keys.est("V1"), lambda k, p: out.append(decode_est(p)))
+    v2_token = hub.bus().declare_token(keys.alive("agent", "V2"))
+    task = asyncio.ensure_future(Agent(hub.bus(), RUN, "V1").run())
+    await asyncio.sleep(0.01)
+    me.publish(keys.spec("V1"), pack(spec.to_wire()))
+    await asyncio.sleep(0.02)
+    names, rss = Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed).measurements("V1")
+    me.publish(keys.meas("V1"), encode_meas("V1", 0, names, rss))
+    for b in beacons_of(sc.network()):
+        me.publish(keys.anchor(b.anchor_id), encode_beacon(b.anchor_id, b.position, b.normal, b.power_w, b.order))
+    await asyncio.sleep(0.02)
+    v2 = [float(x0[1, 0]), float(x0[1, 1]), float(sc.heights[1])]
+    me.publish(keys.est("V2"), encode_est("V2", 0, 1, v2, prev=v2))
+    me.publish(keys.round, encode_round(0, ["V1", "V2"]))
+    await asyncio.sleep(0.05)
+    v2_token()  # V2 is gone
+    await asyncio.sleep(0.1)  # longer than staleness_s
+    me.publish(keys.round, encode_round(1, ["V1"]))
+    await asyncio.sleep(0.05)
+    me.publish(keys.stop, encode_stop("test"))
+    await asyncio.wait_for(task, 5)
+    x = {m["iter"]: np.array(m["x"][:2]) for m in out}
+    lam = next(m["lam"] for m in out if m["iter"] == 1)
+    net = sc.network()
+    meas = draw_measurements(net, sc.truth, sc.noise_model(), seed=sc.seed, trials=1)
+    positions = np.concatenate([np.array([x[1], x0[1]]), sc.heights[:, None]], axis=1)[None]
+    coop = build_sets(net, meas, heights=sc.heights, cooperative=True)
+    alone = build_sets(net, meas, heights=sc.heights, cooperative=False)
+    first = csgp_step(coop, np.array([0]), x0[None, :1], np.concatenate([x0, sc.heights[:, None]], 1)[None],
+                      np.ones((1, 1)), beta=1e-3, xi=0.5)
+    assert_allclose(x[1], first.x[0, 0], rtol=0, atol=1e-12)  # round 0 used V2's estimate
+    second = csgp_step(alone, np.array([0]), x[1][None, None], positions, np.array([lam]), beta=1e-3, xi=0.5)
+    assert_allclose(x[2], second.x[0, 0], rtol=0, atol=1e-12)  # round 1 ran without V2's sets
+    with_v2 = csgp_step(coop, np.array([0]), x[1][None, None], positions, np.array([lam]), beta=1e-3, xi=0.5)
+    assert np.linalg.norm(with_v2.x[0, 0] - second.x[0, 0]) > 1e-6  # and that made a difference
