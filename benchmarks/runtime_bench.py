@@ -43,6 +43,9 @@ def _scenario(units: int, rounds: int):
 
     data = grid_scenario(units, k=min(4, units - 1), seed=1, schedule="synchronous", max_iterations=rounds)
     data["algorithm"]["delta"] = 5e-324  # run every round: no early stop
+    # hundreds of sessions in one loaded interpreter can miss 2 s keep-alive deadlines; the
+    # benchmark injects no faults, so it uses a 10 s lease (fault detection is not measured here)
+    data["comms"] = {"lease_ms": 10_000}
     return scenario_from_dict(data, source=f"grid-{units}")
 
 
@@ -69,7 +72,8 @@ def measure_one(engine: str, units: int, rounds: int) -> dict[str, Any]:
     else:
         from coordinator.launch import LaunchOptions, run_distributed
 
-        dist = run_distributed(sc, options=LaunchOptions(processes=engine == "processes", timeout_s=1800),
+        dist = run_distributed(sc, options=LaunchOptions(processes=engine == "processes", timeout_s=1800,
+                                                         ready_timeout_s=900),
                                progress=lambda n, total, alive, msgs: stamps.append(time.perf_counter()))
         done = dist.outcome.result.iterations[0]
         sent = np.array([u["sent"] for u in dist.units.values()], float)
