@@ -65,13 +65,11 @@ class MemoryHub:
         self.subscribers: list[tuple[MemoryBus, str, MessageHandler]] = []
         self.watchers: list[tuple[MemoryBus, str, LivenessHandler]] = []
         self.tokens: dict[str, int] = {}
-        self.published: list[tuple[str, bytes]] = []
 
     def bus(self) -> MemoryBus:
         return MemoryBus(self)
 
     def _deliver(self, key: str, payload: bytes) -> None:
-        self.published.append((key, payload))
         loop = asyncio.get_running_loop()
         for _, expr, handler in list(self.subscribers):
             if key_matches(expr, key):

@@ -68,7 +68,6 @@ class Agent:
         self.beacons: dict[str, dict] = {}
         self.round: dict | None = None
         self.stop_reason: str | None = None
-        self.published: list[dict] = []  # (iteration, x) of every estimate this agent computed
         self._changed = asyncio.Event()
         self._inbox: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue()
         self._seq = 0
@@ -193,7 +192,6 @@ class Agent:
         self._seq += 1
         self._last_msg = encode_est(self.unit, iteration, self._seq, x.tolist(), prev=prev.tolist(),
                                     lam=np.ravel(lam).tolist(), idle=idle)
-        self.published.append({"iter": iteration, "x": x.copy()})
         self._send(self._last_msg)
 
     def _send(self, msg: bytes) -> None:

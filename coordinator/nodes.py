@@ -21,9 +21,7 @@ from agents.wire import Keys, encode_beacon, encode_meas
 from anchors.node import Beacon, beacon_loop
 from channel.service import Medium
 
-__all__ = ["run_node", "node_process", "medium_for", "ROLES", "BEACON_PERIOD_S"]
-
-ROLES = ("medium", "anchor", "agent")
+__all__ = ["run_node", "node_process", "medium_for", "BEACON_PERIOD_S"]
 BEACON_PERIOD_S = 0.2
 
 

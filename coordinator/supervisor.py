@@ -79,10 +79,6 @@ class Supervisor:
         finally:
             await bus.aclose()
 
-    def pid(self, name: str) -> int | None:
-        h = self.handles.get(name)
-        return None if h is None or h.process is None else h.process.pid
-
     def _hit(self, name: str, sig: int, in_process: Callable[[_Handle], None]) -> None:
         h = self.handles[name]
         if h.process is not None:

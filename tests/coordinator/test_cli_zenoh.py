@@ -1,7 +1,6 @@
 """`vlpnet run --engine zenoh` from the command line: outputs, bad input, and SIGINT with --processes."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -1,6 +1,7 @@
 """The distributed runtime over real Zenoh sessions: equivalence with the local engine, isolation,
 loopback-only sockets, impairments and faults."""
 
+import asyncio
 import copy
 import threading
 import time
@@ -114,7 +115,6 @@ def test_two_concurrent_runs_do_not_see_each_other():
         t.start()
     stranger_keys, sent = Keys("someone-else"), 0
     time.sleep(0.5)
-    import asyncio
 
     async def stranger():
         nonlocal sent
