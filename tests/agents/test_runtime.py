@@ -53,6 +53,28 @@ async def _memory_run(sc, timeout_s=60.0):
     return collector, result
 
 
+async def _eventually(cond, timeout_s=30.0):
+    """Poll cond() on the event loop (no fixed sleeps: the machine may be loaded)."""
+    async with asyncio.timeout(timeout_s):
+        while not cond():
+            await asyncio.sleep(0.005)
+
+
+async def _bring_up(agent, me, keys, spec, sc):
+    """Hand the agent its spec, measurements and beacons, as coordinator, medium and anchors would."""
+    ready = []
+    me.subscribe(keys.ready(agent.unit), lambda k, p: ready.append(p))
+    while agent.spec is None:  # the agent may not have subscribed yet: keep offering
+        me.publish(keys.spec(agent.unit), pack(spec.to_wire()))
+        await asyncio.sleep(0.01)
+    names, rss = Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed).measurements(agent.unit)
+    me.publish(keys.meas(agent.unit), encode_meas(agent.unit, 0, names, rss))
+    while not ready:  # beacons repeat, as real ones do, until the agent is ready
+        for b in beacons_of(sc.network()):
+            me.publish(keys.anchor(b.anchor_id), encode_beacon(b.anchor_id, b.position, b.normal, b.power_w, b.order))
+        await asyncio.sleep(0.01)
+
+
 @pytest.mark.parametrize("schedule", ["synchronous", "sequential"])
 async def test_memory_run_equals_local_engine(schedule):
     sc = _scenario(**{"algorithm.schedule": schedule, "algorithm.max_iterations": 300})
@@ -83,16 +105,10 @@ async def test_agent_publishes_its_start_then_steps_on_round():
     me.subscribe(keys.est("V1"), lambda k, p: out.append(decode_est(p)))
     agent = Agent(hub.bus(), RUN, "V1")
     task = asyncio.ensure_future(agent.run())
-    await asyncio.sleep(0.01)
-    me.publish(keys.spec("V1"), pack(spec.to_wire()))
-    await asyncio.sleep(0.02)
-    names, rss = Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed).measurements("V1")
-    me.publish(keys.meas("V1"), encode_meas("V1", 0, names, rss))
-    for b in beacons_of(sc.network()):
-        me.publish(keys.anchor(b.anchor_id), encode_beacon(b.anchor_id, b.position, b.normal, b.power_w, b.order))
+    await _bring_up(agent, me, keys, spec, sc)
     for n in range(3):
         me.publish(keys.round, encode_round(n, ["V1"]))
-        await asyncio.sleep(0.02)
+        await _eventually(lambda: any(m["iter"] == n + 1 for m in out))
     me.publish(keys.stop, encode_stop("test"))
     counters = await asyncio.wait_for(task, 5)
     iters = sorted({m["iter"] for m in out})
@@ -121,23 +137,18 @@ async def test_agent_drops_a_lost_neighbours_sets_after_the_staleness_limit():
     me, out = hub.bus(), []
     me.subscribe(keys.est("V1"), lambda k, p: out.append(decode_est(p)))
     v2_token = hub.bus().declare_token(keys.alive("agent", "V2"))
-    task = asyncio.ensure_future(Agent(hub.bus(), RUN, "V1").run())
-    await asyncio.sleep(0.01)
-    me.publish(keys.spec("V1"), pack(spec.to_wire()))
-    await asyncio.sleep(0.02)
-    names, rss = Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed).measurements("V1")
-    me.publish(keys.meas("V1"), encode_meas("V1", 0, names, rss))
-    for b in beacons_of(sc.network()):
-        me.publish(keys.anchor(b.anchor_id), encode_beacon(b.anchor_id, b.position, b.normal, b.power_w, b.order))
-    await asyncio.sleep(0.02)
+    agent = Agent(hub.bus(), RUN, "V1")
+    task = asyncio.ensure_future(agent.run())
+    await _bring_up(agent, me, keys, spec, sc)
     v2 = [float(x0[1, 0]), float(x0[1, 1]), float(sc.heights[1])]
     me.publish(keys.est("V2"), encode_est("V2", 0, 1, v2, prev=v2))
     me.publish(keys.round, encode_round(0, ["V1", "V2"]))
-    await asyncio.sleep(0.05)
+    await _eventually(lambda: any(m["iter"] == 1 for m in out))
     v2_token()  # V2 is gone
+    await _eventually(lambda: not agent.neighbours.by_id["V2"].alive)
     await asyncio.sleep(0.1)  # longer than staleness_s
     me.publish(keys.round, encode_round(1, ["V1"]))
-    await asyncio.sleep(0.05)
+    await _eventually(lambda: any(m["iter"] == 2 for m in out))
     me.publish(keys.stop, encode_stop("test"))
     await asyncio.wait_for(task, 5)
     x = {m["iter"]: np.array(m["x"][:2]) for m in out}
