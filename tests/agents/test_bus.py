@@ -53,6 +53,13 @@ async def test_zenoh_bus_router_and_clients_deliver_and_report_liveliness():
         hub.watch("t/alive/*", lambda k, alive: seen.put_nowait((k, alive)))
         undeclare = a.declare_token("t/alive/a")
         assert await asyncio.wait_for(seen.get(), 10) == ("t/alive/a", True)
+        async with asyncio.timeout(30):  # b's subscription reaches the router some time after declare
+            while got.empty():
+                a.publish("t/est/probe", b"?")
+                await asyncio.sleep(0.05)
+        await asyncio.sleep(0.2)
+        while not got.empty():
+            got.get_nowait()
         for i in range(300):  # more than the 256-deep FIFO that deadlocks a blocking handler
             a.publish("t/est/a", bytes([i % 256]))
         items = [await asyncio.wait_for(got.get(), 10) for _ in range(300)]
