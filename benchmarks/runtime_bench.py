@@ -6,7 +6,7 @@ number of rounds: rounds per second, per-round latency (median, p99), messages a
 per agent per round, and the peak RSS. Engines: Zenoh in tasks (N = 2, 20, 100, 200), Zenoh in
 processes (N = 2, 20), and the local engine (every N); plus the ratio zenoh/local of the median
 round latency. Every configuration runs in a fresh interpreter so that its peak memory is its own.
-Figures are printed and returned, never asserted.
+Figures are printed and returned, never asserted. Register it as ``SUITES["runtime"] = runtime_bench.run``.
 
     python -m benchmarks.runtime_bench [--quick] [--json FILE]
 """
@@ -100,10 +100,13 @@ def _isolated(engine: str, units: int, rounds: int) -> dict[str, Any]:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def run(args: argparse.Namespace | None = None) -> dict[str, Any]:
-    """Run the suite; returns {"rows": [...], "ratios": {N: zenoh/local median latency}}."""
-    quick = bool(getattr(args, "quick", False))
-    rounds = getattr(args, "rounds", None) or (QUICK["rounds"] if quick else ROUNDS)
+def run(console: Any = None, *, trials: Any = None, quick: bool = False, rounds: int | None = None) -> dict[str, Any]:
+    """The suite, in the ``vlpnet bench`` shape: prints each row, returns flat ``runtime_...`` keys.
+
+    ``trials`` (batch sizes of the engine suite) has no meaning here and is ignored.
+    """
+    say = console.print if console is not None else print
+    rounds = rounds or (QUICK["rounds"] if quick else ROUNDS)
     tasks = QUICK["tasks"] if quick else TASK_UNITS
     procs = QUICK["processes"] if quick else PROCESS_UNITS
     plan = [("local", n) for n in tasks] + [("tasks", n) for n in tasks] + [("processes", n) for n in procs]
@@ -111,13 +114,17 @@ def run(args: argparse.Namespace | None = None) -> dict[str, Any]:
     for engine, n in plan:
         row = _isolated(engine, n, rounds)
         rows.append(row)
-        print(_line(row), flush=True)
+        say(_line(row))
     local = {r["units"]: r for r in rows if r["engine"] == "local" and "error" not in r}
-    ratios = {f"{r['engine']}/local N={r['units']}": r["round_median_ms"] / local[r["units"]]["round_median_ms"]
-              for r in rows if r["engine"] != "local" and "error" not in r and r["units"] in local}
-    for name, ratio in ratios.items():
-        print(f"ratio {name}: {ratio:.1f}x median round latency")
-    return {"suite": "runtime", "rounds": rounds, "rows": rows, "ratios": ratios}
+    out: dict[str, Any] = {"runtime_rounds": rounds}
+    for r in rows:
+        prefix = f"runtime_{r['engine']}_n{r['units']}_"
+        out.update({prefix + k: v for k, v in r.items() if k not in ("engine", "units")})
+        if r["engine"] != "local" and "error" not in r and r["units"] in local:
+            ratio = r["round_median_ms"] / local[r["units"]]["round_median_ms"]
+            out[f"runtime_ratio_{r['engine']}_local_n{r['units']}"] = ratio
+            say(f"ratio {r['engine']}/local N={r['units']}: {ratio:.1f}x median round latency")
+    return out
 
 
 def _line(r: dict[str, Any]) -> str:
@@ -137,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.one:
         print(json.dumps(measure_one(args.one[0], int(args.one[1]), int(args.one[2]))))
         return 0
-    result = run(args)
+    result = run(quick=args.quick, rounds=args.rounds)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=2)

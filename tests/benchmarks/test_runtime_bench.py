@@ -13,3 +13,13 @@ def test_runtime_bench_reports_every_figure_for_both_engines():
         assert math.isfinite(row["round_median_ms"]) and row["peak_rss_mb"] > 0
     assert tasks["stop_reason"] == "max_iterations"
     assert tasks["messages_per_agent_round"] >= 1.0 and tasks["bytes_per_agent_round"] >= tasks["est_payload_bytes"]
+
+
+def test_runtime_bench_run_returns_flat_prefixed_keys(monkeypatch):
+    import benchmarks.runtime_bench as rb
+
+    monkeypatch.setattr(rb, "_isolated", lambda engine, n, rounds: rb.measure_one(engine, n, rounds))
+    monkeypatch.setattr(rb, "QUICK", {"tasks": (2,), "processes": (), "rounds": 3})
+    out = rb.run(quick=True)
+    assert out["runtime_rounds"] == 3 and "runtime_tasks_n2_round_median_ms" in out
+    assert "runtime_ratio_tasks_local_n2" in out and all(k.startswith("runtime_") for k in out)
