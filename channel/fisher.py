@@ -15,7 +15,7 @@ import numpy as np
 from channel.links import link_gain_gradients
 from channel.network import Network
 
-__all__ = ["fisher_information", "crlb_per_unit"]
+__all__ = ["fisher_information", "crlb_per_unit", "crlb_from_information"]
 
 
 def fisher_information(
@@ -45,12 +45,20 @@ def crlb_per_unit(
 ) -> np.ndarray:
     """(units,) m: sqrt(tr([J^-1]_jj)) for each unit (eq. 5.11), inf where not identifiable."""
     J = fisher_information(network, x, sigma_w, dim=dim, cooperative=cooperative)
-    n = network.n_units
+    return crlb_from_information(J, dim=dim)
+
+
+def crlb_from_information(J: np.ndarray, *, dim: int) -> np.ndarray:
+    """(..., units) m: sqrt(tr([J^-1]_jj)) (eq. 5.11) from information matrices (..., units*dim, units*dim).
+
+    The pseudo-inverse drops null directions; a unit touched by one gets an infinite bound.
+    """
+    n = J.shape[-1] // dim
     eigval, eigvec = np.linalg.eigh(J)
-    tol = max(eigval.max(initial=0.0), np.finfo(float).tiny) * J.shape[0] * 1e-12
-    ok = eigval > tol
-    inv = (eigvec[:, ok] / eigval[ok]) @ eigvec[:, ok].T
-    bound = np.sqrt(np.clip(np.einsum("ii->i", inv).reshape(n, dim).sum(axis=1), 0.0, None))
+    tol = np.maximum(eigval.max(axis=-1, initial=0.0), np.finfo(float).tiny) * J.shape[-1] * 1e-12
+    ok = eigval > tol[..., None]
+    inv_diag = np.einsum("...ik,...k->...i", eigvec**2, np.where(ok, 1.0 / np.where(ok, eigval, 1.0), 0.0))
+    bound = np.sqrt(np.clip(inv_diag.reshape(*J.shape[:-2], n, dim).sum(axis=-1), 0.0, None))
     # a null direction of J that touches unit j's block makes unit j unidentifiable
-    null_weight = (eigvec[:, ~ok] ** 2).reshape(n, dim, -1).sum(axis=(1, 2))
+    null_weight = np.einsum("...ik,...k->...i", eigvec**2, (~ok).astype(float)).reshape(*J.shape[:-2], n, dim).sum(axis=-1)
     return np.where(null_weight > 1e-9, np.inf, bound)

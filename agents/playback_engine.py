@@ -1,0 +1,142 @@
+"""The engine seam of the vehicular playback, and its in-process implementation.
+
+Per epoch the coordinator (``coordinator.playback``) is the medium: it moves the vehicles, builds
+the epoch's network and draws the measurements. It hands an ``EpochInput`` to a
+``PlaybackEngine``, whose job is what the vehicles' agents do:
+
+1. vehicles that left stop their agent (its state is dropped); vehicles that entered start one;
+2. each running agent predicts from its previous estimate with its own odometry
+   (``agents.odometry.dead_reckon``);
+3. an agent without an estimate starts under the street/traffic light it receives best
+   (``anchors.initialisation.strongest_led``) once it hears one;
+4. every agent runs a bounded number of CSGP iterations (``agents.algorithms.csgp.csgp_step``,
+   Alg. 5, synchronous schedule) on its own measurements with its neighbours' latest broadcast
+   estimates; functions of neighbours without an estimate are left out.
+
+``LocalPlaybackEngine`` runs all agents in one process, batched over the vehicles. A Zenoh engine
+implements the same two methods with one asyncio agent per vehicle (issue 3): ``step_epoch``
+publishes the measurements, waits for each running agent's estimate of that epoch, and starts and
+stops agents as vehicles enter and leave (liveliness tokens show both).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from agents.algorithms.csgp import csgp_step
+from agents.odometry import dead_reckon
+from agents.sets import build_sets
+from anchors.initialisation import strongest_led
+from channel.network import Network
+
+__all__ = ["EpochInput", "EpochOutput", "PlaybackEngine", "TrackerOptions", "LocalPlaybackEngine"]
+
+
+@dataclass(frozen=True, eq=False)
+class EpochInput:
+    """What the medium gives the vehicles in one epoch.
+
+    network : this epoch's hardware (offsets at the known headings) and links.
+    measurements : (links,) W noisy RSS of ``network``'s links.
+    present : (vehicles,) bool, on the road this epoch.
+    speed_mps, heading_rad : (vehicles,) each vehicle's own odometry since the previous epoch.
+    """
+
+    epoch: int
+    time_s: float
+    dt_s: float
+    network: Network
+    measurements: np.ndarray
+    present: np.ndarray
+    speed_mps: np.ndarray
+    heading_rad: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class EpochOutput:
+    """estimate : (vehicles, 2) m, NaN where a vehicle has no estimate; started/stopped: indices."""
+
+    estimate: np.ndarray
+    started: np.ndarray
+    stopped: np.ndarray
+    iterations: int
+
+
+class PlaybackEngine(Protocol):
+    """Runs the vehicles' agents; one call per epoch, in time order."""
+
+    def step_epoch(self, epoch: EpochInput) -> EpochOutput: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class TrackerOptions:
+    """CSGP budget and Armijo parameters (thesis Alg. 3 values by default)."""
+
+    cooperative: bool = True
+    iterations: int = 10
+    first_iterations: int = 200
+    lambda0: float = 1.0
+    xi: float = 0.5
+    beta: float = 1e-3
+    epsilon: float = 1e-9
+
+
+class LocalPlaybackEngine:
+    """All vehicles' agents in this process, updated together (synchronous schedule)."""
+
+    def __init__(self, n_vehicles: int, options: TrackerOptions) -> None:
+        self.options = options
+        self._estimate = np.full((n_vehicles, 2), np.nan)
+        self._running = np.zeros(n_vehicles, bool)
+
+    def step_epoch(self, epoch: EpochInput) -> EpochOutput:
+        opts, net = self.options, epoch.network
+        present = np.asarray(epoch.present, bool)
+        started, stopped = np.flatnonzero(present & ~self._running), np.flatnonzero(~present & self._running)
+        self._running = present.copy()
+        has = np.all(np.isfinite(self._estimate), axis=-1)
+        self._estimate[~present] = np.nan
+        # 2. prediction from the previous estimate with the vehicle's own odometry
+        moving = present & has
+        self._estimate[moving] = dead_reckon(self._estimate[moving], epoch.speed_mps[moving],
+                                             epoch.heading_rad[moving], epoch.dt_s)
+        # 3. vehicles without an estimate start under their strongest anchor
+        meas = np.asarray(epoch.measurements, float)[None, :]
+        hears_anchor = np.zeros(net.n_units, bool)
+        hears_anchor[net.link_rx_unit[~net.link_is_coop]] = True
+        new = present & ~np.all(np.isfinite(self._estimate), axis=-1) & hears_anchor
+        if new.any():
+            start = strongest_led(net, meas, dim=2, room=np.zeros(3))[0]
+            self._estimate[new] = start[new]
+        known = np.all(np.isfinite(self._estimate), axis=-1)
+        # 4. bounded CSGP with the neighbours' latest estimates (only neighbours that have one)
+        keep = ~net.link_is_coop | known[np.maximum(net.link_tx_unit, 0)]
+        if not opts.cooperative:
+            keep &= ~net.link_is_coop
+        sub = net.subset_links(keep)
+        rows_all = np.flatnonzero(known & np.isin(np.arange(net.n_units), sub.link_rx_unit))
+        n_iter = 0
+        if len(rows_all):
+            sets = build_sets(sub, meas[:, keep], heights=np.zeros(net.n_units), cooperative=opts.cooperative,
+                              eps=opts.epsilon)
+            z = np.where(known[:, None], self._estimate, 0.0)[None]  # (1, vehicles, 2)
+            lam = np.full((1, len(rows_all)), opts.lambda0)
+            n_iter = opts.first_iterations if np.isin(np.flatnonzero(new), rows_all).any() else opts.iterations
+            for k in range(n_iter):  # the iterations are the algorithm; each one is batched
+                rows_mask = np.ones(len(rows_all), bool) if k < opts.iterations else new[rows_all]
+                rows = rows_all[rows_mask]
+                r = csgp_step(sets, rows, z[:, rows], sets.full_positions(z), lam[:, rows_mask],
+                              beta=opts.beta, xi=opts.xi)
+                ok = np.all(np.isfinite(r.x), axis=-1)
+                z[:, rows] = np.where(ok[..., None], r.x, z[:, rows])
+                lam[:, rows_mask] = r.lam
+            self._estimate[rows_all] = z[0, rows_all]
+        return EpochOutput(estimate=self._estimate.copy(), started=started, stopped=stopped, iterations=n_iter)
+
+    def close(self) -> None:
+        self._running[:] = False

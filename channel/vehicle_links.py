@@ -1,0 +1,56 @@
+"""Connectivity of a moving fleet, recomputed every epoch (issue 6): FOVs, range, blocking.
+
+A PD hears an emitter (a street or traffic light, or another vehicle's lamp) when
+- both ends are present (vehicles that have left or not yet entered carry no links),
+- the emitter lies within the PD's FOV half-angle and the PD within the emitter's half-angle
+  (the same rule as ``channel.links.links_in_fov``), a unit never hears its own lamps,
+- the distance is at most ``range_m`` (beyond it the signal is below the detection threshold),
+- and, with ``blocking``, the segment between them passes through no other vehicle's box
+  (``channel.blocking.segments_hit_boxes``; the two end vehicles are excluded).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from channel.blocking import segments_hit_boxes
+from channel.network import Network
+from channel.vehicles import Fleet
+
+__all__ = ["epoch_network"]
+
+
+def epoch_network(
+    fleet: Fleet, centre_xy: np.ndarray, yaw_rad: np.ndarray, *, range_m: float, blocking: bool = True
+) -> tuple[Network, int]:
+    """The network of one epoch and the number of links cut by blocking.
+
+    centre_xy : (vehicles, 2) m box centres, NaN for absent vehicles; yaw_rad : (vehicles,) rad.
+    """
+    centre_xy = np.asarray(centre_xy, float)
+    present = np.all(np.isfinite(centre_xy), axis=-1)
+    geometry = fleet.network(yaw_rad, [], [])
+    x = fleet.positions(np.where(present[:, None], centre_xy, 0.0))
+    pd_pos, em_pos = geometry.pd_positions(x), geometry.emitter_positions(x)
+    em_unit = fleet.emitter_unit
+    usable = present[fleet.pd_unit][:, None] & ((em_unit < 0) | present[np.maximum(em_unit, 0)])[None, :]
+    usable &= fleet.pd_unit[:, None] != em_unit[None, :]
+    d = pd_pos[:, None, :] - em_pos[None, :, :]  # (pds, emitters, 3) from the emitter to the PD
+    dist = np.linalg.norm(d, axis=-1)
+    safe = np.where(dist > 0, dist, 1.0)
+    cos_tx = np.einsum("pei,ei->pe", d, geometry.emitter_normal) / safe
+    cos_rx = -np.einsum("pei,pi->pe", d, geometry.pd_normal) / safe
+    ok = usable & (dist > 0) & (dist <= range_m)
+    ok &= (cos_tx > np.cos(fleet.emitter_fov_rad)[None, :]) & (cos_rx > np.cos(fleet.pd_fov_rad)[:, None])
+    link_pd, link_emitter = np.nonzero(ok)
+    n_blocked = 0
+    if blocking and len(link_pd):
+        boxes = np.flatnonzero(present)
+        centres = np.column_stack([centre_xy[boxes], fleet.half_size[boxes, 2]])
+        hit = segments_hit_boxes(em_pos[link_emitter], pd_pos[link_pd], centres, fleet.half_size[boxes],
+                                 np.nan_to_num(np.asarray(yaw_rad, float)[boxes]))
+        ends = (boxes[None, :] == fleet.pd_unit[link_pd][:, None]) | (boxes[None, :] == em_unit[link_emitter][:, None])
+        cut = np.any(hit & ~ends, axis=1)
+        n_blocked = int(cut.sum())
+        link_pd, link_emitter = link_pd[~cut], link_emitter[~cut]
+    return fleet.network(yaw_rad, link_pd, link_emitter), n_blocked
