@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from channel.blocking import segments_hit_boxes
+from channel.blocking import segment_box_pairs_hit
 from channel.network import Network
 from channel.vehicles import Fleet
 
@@ -45,12 +45,30 @@ def epoch_network(
     link_pd, link_emitter = np.nonzero(ok)
     n_blocked = 0
     if blocking and len(link_pd):
-        boxes = np.flatnonzero(present)
-        centres = np.column_stack([centre_xy[boxes], fleet.half_size[boxes, 2]])
-        hit = segments_hit_boxes(em_pos[link_emitter], pd_pos[link_pd], centres, fleet.half_size[boxes],
-                                 np.nan_to_num(np.asarray(yaw_rad, float)[boxes]))
-        ends = (boxes[None, :] == fleet.pd_unit[link_pd][:, None]) | (boxes[None, :] == em_unit[link_emitter][:, None])
-        cut = np.any(hit & ~ends, axis=1)
+        cut = _blocked(fleet, centre_xy, yaw_rad, present, em_pos[link_emitter], pd_pos[link_pd],
+                       fleet.pd_unit[link_pd], em_unit[link_emitter])
         n_blocked = int(cut.sum())
         link_pd, link_emitter = link_pd[~cut], link_emitter[~cut]
     return fleet.network(yaw_rad, link_pd, link_emitter), n_blocked
+
+
+def _blocked(fleet: Fleet, centre_xy, yaw_rad, present, start, end, rx_unit, tx_unit) -> np.ndarray:
+    """(links,) bool: some other present vehicle's box cuts the segment start -> end.
+
+    Only (segment, box) pairs whose planar bounding boxes overlap go through the slab test.
+    """
+    boxes = np.flatnonzero(present)
+    reach = np.hypot(fleet.half_size[boxes, 0], fleet.half_size[boxes, 1])  # footprint circle radius
+    lo, hi = np.minimum(start, end)[:, None, :2], np.maximum(start, end)[:, None, :2]
+    c = centre_xy[boxes][None]
+    near = np.all((c + reach[None, :, None] > lo) & (c - reach[None, :, None] < hi), axis=-1)
+    near &= (boxes[None, :] != rx_unit[:, None]) & (boxes[None, :] != tx_unit[:, None])
+    near &= np.minimum(start[:, 2], end[:, 2])[:, None] < 2 * fleet.half_size[boxes, 2][None]  # below the roof
+    seg, b = np.nonzero(near)
+    box = boxes[b]
+    centre = np.column_stack([centre_xy[box], fleet.half_size[box, 2]])
+    hit = segment_box_pairs_hit(start[seg], end[seg], centre, fleet.half_size[box],
+                                np.nan_to_num(np.asarray(yaw_rad, float)[box]))
+    cut = np.zeros(len(start), bool)
+    cut[seg[hit]] = True
+    return cut

@@ -1,0 +1,58 @@
+"""Playback speed (issue 6): epochs per second and real-time factor of the local engine.
+
+The shipped highway scenario (50 vehicles, 60 s at 10 Hz) played in the cooperative mode only,
+as ``vlpnet play`` would with one engine; ``--epochs`` shortens it. Prints figures, asserts
+nothing. Real-time factor = simulated seconds / wall seconds (> 1: faster than real time); the
+CPU-time variant divides by this process's CPU time, which is what "one core" means on a
+machine shared with other jobs.
+
+    python -m benchmarks.playback_bench [--epochs N] [--both-modes]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from coordinator.playback import Playback
+from coordinator.playback_scenario import load_playback_scenario
+
+__all__ = ["run", "main"]
+
+SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "highway.toml"
+
+
+def run(args: argparse.Namespace | None = None) -> dict:
+    """Play the highway scenario once and return the speed figures."""
+    epochs = getattr(args, "epochs", None)
+    both = bool(getattr(args, "both_modes", False))
+    scenario = load_playback_scenario(getattr(args, "scenario", None) or SCENARIO)
+    tr = scenario.trajectories()
+    if epochs:
+        tr = tr.take_epochs(epochs)
+    pb = Playback(scenario, tr, modes=(True, False) if both else (True,))
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    pb.run()
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    simulated = float(tr.times_s[-1] - tr.times_s[0])
+    return {
+        "suite": "playback", "scenario": scenario.name, "vehicles": len(tr.vehicle_ids), "epochs": pb.epochs_done,
+        "modes": len(pb.modes), "simulated_s": simulated, "wall_s": wall, "cpu_s": cpu,
+        "epochs_per_s": pb.epochs_done / wall, "realtime_factor": simulated / wall,
+        "realtime_factor_cpu": simulated / cpu if cpu > 0 else None,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.playback_bench", description=__doc__.splitlines()[0])
+    p.add_argument("--epochs", type=int, help="play only the first N epochs (default: all 601)")
+    p.add_argument("--both-modes", action="store_true", help="cooperative and non-cooperative, as vlpnet play does")
+    p.add_argument("--scenario", help="playback scenario (default: scenarios/highway.toml)")
+    print(json.dumps(run(p.parse_args(argv)), indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

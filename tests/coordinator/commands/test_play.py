@@ -1,0 +1,119 @@
+"""`vlpnet play`: the files it writes, bad input (exit 2, one line), interrupted playbacks."""
+
+import csv
+import json
+
+import pytest
+
+from coordinator.cli import main
+from coordinator.playback import Playback
+from coordinator.playback_recording import write_playback_recording  # noqa: F401  (import check)
+
+SMALL = """
+[scenario]
+name = "small"
+seed = 3
+[[vehicle_types]]
+id = "car"
+[[vehicle_types]]
+id = "truck"
+length_m = 12.0
+height_m = 3.8
+[street_lights]
+length_m = 400.0
+[trajectories]
+generator = "highway"
+duration_s = 1.5
+[trajectories.highway]
+vehicles = 8
+length_m = 400.0
+spread_m = 120.0
+"""
+
+
+@pytest.fixture
+def small(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    return path
+
+
+def _rows(path):
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_play_writes_trace_summary_figures_and_recording(small, tmp_path):
+    out = tmp_path / "o"
+    assert main(["play", str(small), "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] and s["epochs"] == 16 and s["vehicles"] == 8 and s["engine"] == "local"
+    assert set(s["modes"]) == {"cooperative", "non_cooperative"}
+    for m in s["modes"].values():
+        assert len(m["vehicles"]) == 8 and 0 < m["availability"] <= 1 and m["median_m"] < 1.0
+    rows = _rows(out / "trace.csv")
+    assert len(rows) == 2 * 8 * 16
+    assert {"epoch", "time_s", "vehicle", "true_x_m", "est_x_m", "error_m", "crlb_m", "links"} <= set(rows[0])
+    for name in ("errors.png", "cdf.png", "play.rrd"):
+        assert (out / name).stat().st_size > 1000
+
+
+def test_play_no_coop_plays_one_mode(small, tmp_path):
+    out = tmp_path / "o"
+    assert main(["play", str(small), "--out", str(out), "--quiet", "--no-coop", "--no-recording", "--epochs", "3"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert list(s["modes"]) == ["non_cooperative"] and s["epochs"] == 3 and not (out / "play.rrd").exists()
+
+
+def test_play_same_seed_same_trace(small, tmp_path):
+    for d in ("a", "b"):
+        assert main(["play", str(small), "--out", str(tmp_path / d), "--quiet", "--no-recording", "--epochs", "4",
+                     "--seed", "7"]) == 0
+    assert (tmp_path / "a" / "trace.csv").read_text() == (tmp_path / "b" / "trace.csv").read_text()
+
+
+def test_play_fcd_replaces_trajectories(small, tmp_path, repo_root):
+    out = tmp_path / "o"
+    fcd = repo_root / "tests" / "coordinator" / "fixtures" / "fcd_small.xml"
+    assert main(["play", str(small), "--fcd", str(fcd), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert [v["id"] for v in s["modes"]["cooperative"]["vehicles"]] == ["east", "north", "sw"]
+    assert s["conditions"]["vehicles_started"] == 3 and s["conditions"]["vehicles_stopped"] == 1
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--engine", "zenoh"], "Zenoh runtime"),
+        (["--epochs", "0"], "--epochs must be >= 1"),
+        (["--fcd", "missing.xml"], "missing.xml: line 0: no such file"),
+    ],
+)
+def test_play_bad_input_exits_2_with_one_line(small, tmp_path, capsys, extra, message):
+    assert main(["play", str(small), "--out", str(tmp_path / "o"), "--quiet", *extra]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_play_bad_scenario_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[scenario]\nname = "x"\n[[vehicle_types]]\nid = "car"\nlength_m = -4\n')
+    assert main(["play", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "vehicle_types[0].length_m: must be > 0" in capsys.readouterr().err
+
+
+def test_play_interrupted_writes_partial_output(small, tmp_path, monkeypatch):
+    real_epoch = Playback._epoch
+
+    def stop_at_five(self, k, *args):
+        if k == 5:
+            raise KeyboardInterrupt
+        return real_epoch(self, k, *args)
+
+    monkeypatch.setattr(Playback, "_epoch", stop_at_five)
+    out = tmp_path / "o"
+    assert main(["play", str(small), "--out", str(out), "--quiet"]) == 130
+    s = json.loads((out / "summary.json").read_text())
+    assert not s["complete"] and s["epochs"] == 5
+    assert {int(r["epoch"]) for r in _rows(out / "trace.csv")} == set(range(5))
+    assert (out / "play.rrd").exists() and (out / "errors.png").exists()
