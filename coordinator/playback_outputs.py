@@ -10,9 +10,7 @@ playback cut short, whose arrays hold only the epochs done.
 
 from __future__ import annotations
 
-import csv
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -98,25 +96,28 @@ def write_playback_summary(pb: Playback, path: Path, **kw: Any) -> dict[str, Any
     return summary
 
 
+def _column(values: np.ndarray, fmt: str) -> np.ndarray:
+    """Formatted strings of a numeric column, empty where not finite."""
+    values = np.asarray(values, float)
+    return np.where(np.isfinite(values), np.char.mod(fmt, np.nan_to_num(values)), "")
+
+
 def write_playback_trace(pb: Playback, path: Path) -> None:
-    """trace.csv: one row per epoch, vehicle on the road and mode."""
+    """trace.csv: one row per epoch, vehicle on the road and mode (columnar formatting)."""
     n, tr = pb.epochs_done, pb.trajectories
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["epoch", "time_s", "vehicle", "cooperative", "true_x_m", "true_y_m", "est_x_m", "est_y_m",
-                    "error_m", "crlb_m", "links", "v2v_links", "fix"])
-        for track in pb.tracks:
-            err = np.linalg.norm(track.estimate - tr.centre_xy, axis=-1)
-            for k, j in zip(*np.nonzero(tr.present[:n])):
-                est = track.estimate[k, j]
-                w.writerow([k, f"{tr.times_s[k]:.6g}", tr.vehicle_ids[j], int(track.cooperative),
-                            f"{tr.centre_xy[k, j, 0]:.6f}", f"{tr.centre_xy[k, j, 1]:.6f}",
-                            *(f"{v:.6f}" if np.isfinite(v) else "" for v in est),
-                            f"{err[k, j]:.6g}" if np.isfinite(err[k, j]) else "",
-                            f"{track.crlb_m[k, j]:.6g}" if np.isfinite(track.crlb_m[k, j]) else "",
-                            pb.links_in[k, j], pb.coop_links_in[k, j], int(track.fix[k, j])])
-    os.replace(tmp, path)
+    k, j = np.nonzero(tr.present[:n])
+    ids = np.array(tr.vehicle_ids, dtype=object)[j]
+    lines = ["epoch,time_s,vehicle,cooperative,true_x_m,true_y_m,est_x_m,est_y_m,error_m,crlb_m,links,v2v_links,fix"]
+    for track in pb.tracks:
+        est = track.estimate[k, j]
+        err = np.linalg.norm(est - tr.centre_xy[k, j], axis=-1)
+        cols = [k.astype(str), _column(tr.times_s[k], "%.6g"), ids, np.full(len(k), str(int(track.cooperative))),
+                _column(tr.centre_xy[k, j, 0], "%.6f"), _column(tr.centre_xy[k, j, 1], "%.6f"),
+                _column(est[:, 0], "%.6f"), _column(est[:, 1], "%.6f"), _column(err, "%.6g"),
+                _column(track.crlb_m[k, j], "%.6g"), pb.links_in[k, j].astype(str),
+                pb.coop_links_in[k, j].astype(str), track.fix[k, j].astype(int).astype(str)]
+        lines += [",".join(row) for row in zip(*cols)]
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 _COLORS = {True: "tab:blue", False: "tab:orange"}
@@ -124,7 +125,7 @@ _LABELS = {True: "cooperative (V2V + V2I)", False: "non-cooperative (V2I only)"}
 
 
 def write_playback_figures(pb: Playback, out_dir: Path) -> list[Path]:
-    """errors.png (median and p95 error over time with the median CRLB) and cdf.png."""
+    """errors.png (median and p95 error over time with the median CRLB) and cdf.png (errors and CRLBs)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -166,6 +167,9 @@ def write_playback_figures(pb: Playback, out_dir: Path) -> list[Path]:
         if e.size:
             ax.plot(e, np.arange(1, e.size + 1) / e.size, color=_COLORS[track.cooperative],
                     label=f"{_LABELS[track.cooperative]} (median {np.median(e) * 100:.1f} cm)")
+            b = np.sort(track.crlb_m[:n][track.fix[:n]])
+            ax.plot(b, np.arange(1, b.size + 1) / b.size, color=_COLORS[track.cooperative], ls="--", lw=1.0,
+                    label=f"its snapshot CRLB (median {np.median(b) * 100:.1f} cm)")
     ax.set_xscale("log")
     ax.set_xlabel("planar position error (m), epochs with a fix")
     ax.set_ylabel("CDF")

@@ -45,7 +45,7 @@ def _strips(xy: np.ndarray, z: float) -> list[np.ndarray]:
     return out
 
 
-def write_playback_recording(pb: Playback, path: str | Path, *, trail_epochs: int = 50) -> Path:
+def write_playback_recording(pb: Playback, path: str | Path, *, trail_epochs: int = 20) -> Path:
     """Write the recording of the epochs played so far and return its path."""
     path = Path(path)
     tr, fleet, n = pb.trajectories, pb.fleet, pb.epochs_done

@@ -7,7 +7,7 @@ import pytest
 
 from coordinator.cli import main
 from coordinator.playback import Playback
-from coordinator.playback_recording import write_playback_recording  # noqa: F401  (import check)
+from rerun.chunk import RrdReader
 
 SMALL = """
 [scenario]
@@ -56,6 +56,11 @@ def test_play_writes_trace_summary_figures_and_recording(small, tmp_path):
     assert {"epoch", "time_s", "vehicle", "true_x_m", "est_x_m", "error_m", "crlb_m", "links"} <= set(rows[0])
     for name in ("errors.png", "cdf.png", "play.rrd"):
         assert (out / name).stat().st_size > 1000
+    reader = RrdReader(out / "play.rrd")
+    entities = {c.entity_path.lstrip("/") for c in reader.store(store=reader.recordings()[0]).stream().to_chunks()}
+    assert {"world/vehicles", "world/links", "world/leds", "world/anchors", "world/trails/true",
+            "world/trails/coop", "world/estimates/noncoop", "metrics/median/coop"} <= entities
+    assert any(e.startswith("metrics/error/coop/veh") for e in entities)
 
 
 def test_play_no_coop_plays_one_mode(small, tmp_path):

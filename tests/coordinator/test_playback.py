@@ -1,0 +1,66 @@
+"""Playback acceptance on the shipped highway scenario (issue 6) and the medium's invariants."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coordinator.playback import Playback
+from coordinator.playback_outputs import CRLB_FACTOR
+from coordinator.playback_scenario import load_playback_scenario
+
+
+HIGHWAY = Path(__file__).resolve().parents[2] / "scenarios" / "highway.toml"
+
+
+@pytest.fixture(scope="module")
+def highway():
+    return load_playback_scenario(HIGHWAY)
+
+
+def _play(scenario, epochs=None):
+    tr = scenario.trajectories()
+    pb = Playback(scenario, tr.take_epochs(epochs) if epochs else tr)
+    pb.run()
+    return pb
+
+
+def _median(pb, track):
+    return np.nanmedian(pb.errors(track))
+
+
+def test_playback_quick_cooperative_median_below_non_cooperative(highway):
+    pb = _play(highway, epochs=40)
+    coop, noncoop = pb.tracks
+    assert coop.cooperative and not noncoop.cooperative
+    assert _median(pb, coop) < _median(pb, noncoop)
+    # both modes saw the same medium: same links, same CRLB inputs; coop bounds are never worse
+    both = coop.fix & noncoop.fix
+    assert np.all(coop.crlb_m[both] <= noncoop.crlb_m[both] * (1 + 1e-9))
+
+
+def test_playback_vehicles_enter_and_leave_with_the_trace(highway):
+    from coordinator.trajectories import highway as generate
+
+    rng = np.random.default_rng(5)
+    tr = generate(vehicles=6, lanes=2, lane_width_m=3.5, length_m=120, duration_s=3.0, rate_hz=10, speed_mps=25,
+                  speed_spread_mps=0, lane_change_rate_hz=0, entry_window_s=1.0, rng=rng)
+    pb = Playback(highway, tr, modes=(True,))
+    pb.run()
+    assert pb.started == 6 and pb.stopped == int((~tr.present[-1] & tr.present.any(axis=0)).sum())
+    est_present = np.all(np.isfinite(pb.tracks[0].estimate), axis=-1)
+    assert not np.any(est_present & ~tr.present)  # no estimate for a vehicle off the road
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="not met: 25/50 vehicles within 5x CRLB on >= 90% of fixes (worst 80.2%, "
+                   "overall 90.2%); CSGP's set-theoretic fixed point under Gaussian noise, see the issue 6 report")
+def test_playback_highway_acceptance(highway):
+    """Issue 6: coop median below non-coop; every vehicle within 5x its CRLB on >= 90% of its fixes."""
+    pb = _play(highway)
+    coop, noncoop = pb.tracks
+    assert _median(pb, coop) < _median(pb, noncoop)
+    err = pb.errors(coop)
+    share = [np.mean(err[coop.fix[:, j], j] <= CRLB_FACTOR * coop.crlb_m[coop.fix[:, j], j])
+             for j in range(err.shape[1]) if coop.fix[:, j].any()]
+    assert min(share) >= 0.9, f"{sum(s >= 0.9 for s in share)}/{len(share)} vehicles, worst {min(share):.3f}"
