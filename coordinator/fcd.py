@@ -87,9 +87,9 @@ def _xml_rows(path: str, default_type: str) -> list[_Row]:
             state["line"] = parser.CurrentLineNumber
         elif name == "vehicle":
             if state["time"] is None:
-                raise FcdError(where, f"<vehicle> outside a <timestep>")
+                raise FcdError(where, "<vehicle> outside a <timestep>")
             if not attrs.get("id"):
-                raise FcdError(where, f"vehicle without an id")
+                raise FcdError(where, "vehicle without an id")
             rows.append((state["time"], attrs["id"], _number(attrs.get("x"), "x", where),
                          _number(attrs.get("y"), "y", where), _number(attrs.get("angle"), "angle", where),
                          attrs.get("type") or default_type,
@@ -159,7 +159,7 @@ def _assemble(rows: list[_Row], path: str, lengths: Mapping[str, float]) -> Traj
                 raise FcdError(f"{path}:{line}", f"time goes backwards ({time:g} s after {times[-1]:g} s)")
             times.append(time)
     if not times:
-        raise FcdError(f"{path}:1", f"no timesteps in the trace")
+        raise FcdError(f"{path}:1", "no timesteps in the trace")
     ids = list(dict.fromkeys(r[1] for r in rows if r[1]))
     index = {v: k for k, v in enumerate(ids)}
     types: dict[str, str] = {}
@@ -192,12 +192,12 @@ def read_fcd(path: str | os.PathLike[str], lengths: Mapping[str, float], *, defa
     """
     source = os.fspath(path)
     if not Path(source).is_file():
-        raise FcdError(f"{source}:0", f"no such file")
+        raise FcdError(f"{source}:0", "no such file")
     reader = _csv_rows if source.lower().endswith(".csv") else _xml_rows
     try:
         rows = reader(source, default_type)
     except UnicodeDecodeError:
-        raise FcdError(f"{source}:0", f"not UTF-8 text") from None
+        raise FcdError(f"{source}:0", "not UTF-8 text") from None
     return _assemble(rows, source, lengths)
 
 

@@ -64,3 +64,15 @@ def test_playback_highway_acceptance(highway):
     share = [np.mean(err[coop.fix[:, j], j] <= CRLB_FACTOR * coop.crlb_m[coop.fix[:, j], j])
              for j in range(err.shape[1]) if coop.fix[:, j].any()]
     assert min(share) >= 0.9, f"{sum(s >= 0.9 for s in share)}/{len(share)} vehicles, worst {min(share):.3f}"
+
+
+def test_playback_reports_vehicles_without_links_as_outages(highway):
+    from coordinator.playback_outputs import playback_summary
+    from coordinator.trajectories import platoon
+
+    tr = platoon(vehicles=2, gap_m=10, duration_s=2.9, rate_hz=10, speed_mps=20, lane_y_m=300.0)  # far off the road
+    pb = Playback(highway, tr, modes=(False,))
+    pb.run()
+    s = playback_summary(pb, wall_s=1.0, fcd=None)["modes"]["non_cooperative"]
+    assert s["availability"] == 0.0 and s["median_m"] is None
+    assert [(o["vehicle"], o["start_s"], o["epochs"]) for o in s["outages"]] == [("p0", 0.0, 30), ("p1", 0.0, 30)]

@@ -23,6 +23,11 @@ def test_shipped_highway_scenario_loads(repo_root):
     assert len(sc.anchors()) > 0 and set(sc.vehicle_types) == {"car", "truck"}
 
 
+def test_shipped_day_scenario_uses_outdoor_noise(repo_root):
+    day = load_playback_scenario(repo_root / "scenarios" / "highway-day.toml").noise_model()
+    assert isinstance(day, ShotThermalNoise) and day.background_current_a > ShotThermalNoise().background_current_a
+
+
 def test_playback_scenario_outdoor_noise_raises_background():
     night = playback_scenario_from_dict(_with(noise={"model": "shot-thermal"})).noise_model()
     day = playback_scenario_from_dict(_with(noise={"model": "outdoor", "ambient_irradiance_w_m2": 40.0})).noise_model()
