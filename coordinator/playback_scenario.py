@@ -93,7 +93,7 @@ class LinksSpec(_Model):
 
     range_m: _Positive = 40.0
     blocking: bool = True
-    min_snr: _NonNeg = 30.0  # detection threshold: links with noiseless alpha / sigma below it are not heard
+    min_snr: _NonNeg = 50.0  # detection threshold: links with noiseless alpha / sigma below it are not heard
 
 
 class VehicleTypeSpec(_Model):

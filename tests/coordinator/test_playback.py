@@ -53,8 +53,8 @@ def test_playback_vehicles_enter_and_leave_with_the_trace(highway):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not met: 25/50 vehicles within 5x CRLB on >= 90% of fixes (worst 80.2%, "
-                   "overall 90.2%); CSGP's set-theoretic fixed point under Gaussian noise, see the issue 6 report")
+@pytest.mark.xfail(strict=True, reason="not met: 49/50 vehicles within 5x CRLB on >= 90% of fixes (worst 89.6%, "
+                   "overall 93.7%); CSGP's set-theoretic fixed point under Gaussian noise, see the issue 6 report")
 def test_playback_highway_acceptance(highway):
     """Issue 6: coop median below non-coop; every vehicle within 5x its CRLB on >= 90% of its fixes."""
     pb = _play(highway)
