@@ -171,6 +171,9 @@ def write_playback_figures(pb: Playback, out_dir: Path) -> list[Path]:
             ax.plot(b, np.arange(1, b.size + 1) / b.size, color=_COLORS[track.cooperative], ls="--", lw=1.0,
                     label=f"its snapshot CRLB (median {np.median(b) * 100:.1f} cm)")
     ax.set_xscale("log")
+    fixes = np.concatenate([pb.errors(t)[:n][t.fix[:n]] for t in pb.tracks])
+    if fixes.size and np.quantile(fixes, 0.002) > 0:  # the lowest 0.2 % would only stretch the axis
+        ax.set_xlim(left=10 ** np.floor(np.log10(np.quantile(fixes, 0.002))))
     ax.set_xlabel("planar position error (m), epochs with a fix")
     ax.set_ylabel("CDF")
     ax.set_ylim(0, 1)
