@@ -9,8 +9,8 @@ never asserted: tests only check that a suite runs and writes its keys.
 
 from __future__ import annotations
 
-from benchmarks import engine_bench, runtime_bench
+from benchmarks import engine_bench, playback_bench, runtime_bench
 
 __all__ = ["SUITES"]
 
-SUITES = {"engine": engine_bench.run, "runtime": runtime_bench.run}
+SUITES = {"engine": engine_bench.run, "runtime": runtime_bench.run, "playback": playback_bench.suite}

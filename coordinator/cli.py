@@ -14,12 +14,12 @@ from rich.console import Console
 from rich.text import Text
 
 from coordinator.cli_args import BadInput
-from coordinator.commands import bench, bound, converge, generate, node, reproduce, run, sweep
+from coordinator.commands import bench, bound, converge, generate, node, play, reproduce, run, sweep
 from coordinator.scenario import ScenarioError
 
 __all__ = ["main", "build_parser"]
 
-COMMANDS = (run, bound, sweep, converge, reproduce, bench, generate, node)
+COMMANDS = (run, bound, sweep, converge, reproduce, play, bench, generate, node)
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 
