@@ -12,7 +12,7 @@ from coordinator.cli import main
 
 def test_bench_quick_json_writes_the_engine_keys(tmp_path):
     out = tmp_path / "bench.json"
-    assert main(["bench", "--quick", "--trials", "20,40", "--json", str(out)]) == 0
+    assert main(["bench", "--suite", "engine", "--quick", "--trials", "20,40", "--json", str(out)]) == 0
     figures = json.loads(out.read_text())
     assert figures["suites"] == ["engine"]
     for key in ("csgp_trials_per_s", "csgp_speedup_vs_mle", "ccgp_trials_per_s", "ccgp_speedup_vs_mle",
