@@ -21,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["NoiseModel", "GaussianNoise", "ExponentialNoise", "link_streams", "NOISE_MODELS"]
+__all__ = ["NoiseModel", "GaussianNoise", "ExponentialNoise", "SnrNoise", "link_streams", "NOISE_MODELS"]
 
 
 def link_streams(seed: int, epoch: int, link_pd: np.ndarray, link_emitter: np.ndarray) -> list[np.random.Generator]:
@@ -81,6 +81,35 @@ class ExponentialNoise:
 
     def sigma_w(self, alpha):
         return np.full(np.shape(alpha), self.sigma_w_)
+
+
+@dataclass(frozen=True)
+class SnrNoise:
+    """Additive white Gaussian noise whose std follows from an SNR in dB (seeds 001 and 002).
+
+    With ``reference_w`` (seed 001, spec/seed001.md §1.4) the SNR is nominal:
+    SNR = (A_R P_t R_p / (2 pi sigma_w))^2, so sigma_w = reference_w / 10^(SNR/20) with
+    reference_w = A_R P_t R_p / (2 pi). Without it (seed 002 eq. 46 [default A1]) the SNR is that of
+    the mean received power: sigma_w^2 = mean over the lit links of alpha^2 / 10^(SNR/10).
+    """
+
+    snr_db: float
+    reference_w: float | None = None
+    name: str = "snr"
+
+    def _sigma(self, alpha: np.ndarray) -> float:
+        if self.reference_w is not None:
+            return self.reference_w / 10.0 ** (self.snr_db / 20.0)  # seed 001 SNR definition
+        lit = np.asarray(alpha)[np.asarray(alpha) > 0]
+        if lit.size == 0:
+            raise ValueError("an SNR relative to the received power needs at least one lit link")
+        return float(np.sqrt(np.mean(lit**2) / 10.0 ** (self.snr_db / 10.0)))  # seed 002 eq. 46 [A1]
+
+    def sample(self, alpha, rngs):
+        return alpha + self._sigma(alpha) * _per_link(rngs, alpha.shape[0], "standard_normal")
+
+    def sigma_w(self, alpha):
+        return np.full(np.shape(alpha), self._sigma(alpha))
 
 
 NOISE_MODELS = {"gaussian": GaussianNoise, "exponential": ExponentialNoise}

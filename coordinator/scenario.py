@@ -31,6 +31,7 @@ import numpy as np
 from pydantic import (
     AfterValidator,
     BaseModel,
+    model_validator,
     ConfigDict,
     Discriminator,
     Field,
@@ -40,7 +41,8 @@ from pydantic import (
 
 from channel.links import links_in_fov, links_in_view
 from channel.network import Network
-from channel.noise import NOISE_MODELS, NoiseModel
+from channel.noise import NOISE_MODELS, NoiseModel, SnrNoise
+from scipy.spatial.transform import Rotation
 
 __all__ = [
     "ScenarioError",
@@ -56,6 +58,9 @@ __all__ = [
     "UnitSpec",
     "PdSpec",
     "LedSpec",
+    "SnrNoiseSpec",
+    "OrientationSpec",
+    "LocateSpec",
 ]
 
 DEFAULT_SIGMA_W = 1.336e-8  # W, calibrated against the thesis (spec/seed004_ch5.md §6)
@@ -127,7 +132,18 @@ class ExponentialNoiseSpec(_Model):
     sigma_w: _Positive
 
 
-_NOISE_SPECS: dict[str, type[_Model]] = {"gaussian": GaussianNoiseSpec, "exponential": ExponentialNoiseSpec}
+class SnrNoiseSpec(_Model):
+    """[noise] model = "snr": Gaussian noise set by an SNR (dB); nominal with ``reference_w``
+    (seed 001: reference_w = A_R P_t R_p / (2 pi)), else relative to the mean received power (seed 002)."""
+
+    model: Literal["snr"]
+    snr_db: float
+    reference_w: _Positive | None = None
+
+
+_NOISE_SPECS: dict[str, type[_Model]] = {
+    "gaussian": GaussianNoiseSpec, "exponential": ExponentialNoiseSpec, "snr": SnrNoiseSpec,
+}
 
 
 def _noise_tag(v: Any) -> str | None:
@@ -137,7 +153,8 @@ def _noise_tag(v: Any) -> str | None:
 
 
 _NoiseSpec = Annotated[
-    Annotated[GaussianNoiseSpec, Tag("gaussian")] | Annotated[ExponentialNoiseSpec, Tag("exponential")],
+    Annotated[GaussianNoiseSpec, Tag("gaussian")] | Annotated[ExponentialNoiseSpec, Tag("exponential")]
+    | Annotated[SnrNoiseSpec, Tag("snr")],
     Discriminator(_noise_tag),
 ]
 
@@ -154,7 +171,7 @@ class AlgorithmSpec(_Model):
     delta: _Positive = 1e-10  # m^2, stop when sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta
     schedule: Literal["sequential", "synchronous"] = "sequential"
     epsilon: _Positive = 1e-9  # the epsilon of eqs. 5.36/5.39
-    init: Literal["closest-led", "strongest-led"] = "closest-led"
+    init: Literal["closest-led", "strongest-led", "rss-ml", "spo", "pass"] = "closest-led"
     mle_starts: Annotated[int, Field(ge=1)] = 100
 
 
@@ -191,6 +208,38 @@ class LedSpec(_Model):
     fov_deg: _Fov = 90.0
 
 
+class OrientationSpec(_Model):
+    """units.orientation: the unit's true rotation body -> world (x_world = x + R x_body), given as
+    exactly one of ``rotvec_deg`` (axis * angle), ``euler_deg`` (with ``euler_seq``, scipy's
+    convention: lower case extrinsic, upper case intrinsic) or ``quaternion`` ([x, y, z, w], unit).
+    With an orientation the unit's PD and LED offsets and normals are in the body frame, and the
+    orientation is unknown to the unit unless ``known = true`` (seeds 001/002)."""
+
+    rotvec_deg: _Vec3 | None = None
+    euler_deg: _Vec3 | None = None
+    euler_seq: Annotated[str, Field(pattern=r"^([xyz]{3}|[XYZ]{3})$")] = "xyz"
+    quaternion: Annotated[list[float], Field(min_length=4, max_length=4)] | None = None
+    known: bool = False
+
+    @model_validator(mode="after")
+    def _one_rotation(self) -> "OrientationSpec":
+        given = [k for k in ("rotvec_deg", "euler_deg", "quaternion") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of rotvec_deg, euler_deg, quaternion (got {len(given)})")
+        if self.quaternion is not None and abs(math.sqrt(sum(c * c for c in self.quaternion)) - 1.0) > 1e-6:
+            norm = math.sqrt(sum(c * c for c in self.quaternion))
+            raise ValueError(f"quaternion must have norm 1, got {norm:.6g}")
+        return self
+
+    def rotation(self) -> Rotation:
+        """The rotation as a scipy ``Rotation``."""
+        if self.quaternion is not None:
+            return Rotation.from_quat(self.quaternion)
+        if self.rotvec_deg is not None:
+            return Rotation.from_rotvec(self.rotvec_deg, degrees=True)
+        return Rotation.from_euler(self.euler_seq, self.euler_deg, degrees=True)
+
+
 class UnitSpec(_Model):
     """[[units]]: a VLC unit at its true position (m), with its PDs and LEDs."""
 
@@ -198,10 +247,32 @@ class UnitSpec(_Model):
     position: _Vec3
     pds: Annotated[list[PdSpec], Field(min_length=1)]
     leds: list[LedSpec] = []
+    orientation: OrientationSpec | None = None
+
+    def to_world(self, vectors: list[float]) -> list[float]:
+        """A body-frame offset or normal in the world frame (unchanged without an orientation)."""
+        return vectors if self.orientation is None else self.orientation.rotation().apply(vectors).tolist()
 
     def pd_ids(self) -> list[str]:
         """PD ids, "pd1", "pd2", ... (1-based) where the file gives none."""
         return [pd.id or f"pd{k}" for k, pd in enumerate(self.pds, start=1)]
+
+
+POSE_ESTIMATOR_NAMES = ("spo-dlt", "spo-gn", "spo-ipm", "spo-baseline", "pass", "pso", "sa", "grid", "newton",
+                        "trilateration")
+
+
+class LocateSpec(_Model):
+    """[locate]: single-receiver pose estimation from the anchors alone (``vlpnet locate``).
+
+    ``unit``: the receiver (default: the first unit with an orientation, else the first unit).
+    ``observe``: "links" measures the unit's ceiling links of the scenario (``hears`` or FOV);
+    "all" measures every anchor-PD pair, lit or not (seed 001 eq. 7).
+    """
+
+    unit: _Id | None = None
+    estimator: Literal[POSE_ESTIMATOR_NAMES] = "spo-ipm"
+    observe: Literal["links", "all"] = "links"
 
 
 class ScenarioSpec(_Model):
@@ -210,6 +281,7 @@ class ScenarioSpec(_Model):
     scenario: ScenarioSection
     noise: _NoiseSpec = GaussianNoiseSpec(sigma_w=DEFAULT_SIGMA_W)
     algorithm: AlgorithmSpec = AlgorithmSpec()
+    locate: LocateSpec = LocateSpec()
     anchors: Annotated[list[AnchorSpec], Field(min_length=1)]
     units: Annotated[list[UnitSpec], Field(min_length=1)]
 
@@ -221,14 +293,16 @@ _MODELS: dict[tuple[str, ...], type[_Model]] = {
     (): ScenarioSpec,
     ("scenario",): ScenarioSection,
     ("algorithm",): AlgorithmSpec,
+    ("locate",): LocateSpec,
     **{("noise", tag): cls for tag, cls in _NOISE_SPECS.items()},
     ("anchors",): AnchorSpec,
     ("units",): UnitSpec,
     ("units", "pds"): PdSpec,
     ("units", "leds"): LedSpec,
+    ("units", "orientation"): OrientationSpec,
 }
 _ARRAYS = {("anchors",), ("units",), ("units", "pds"), ("units", "leds")}
-_SECTION_DEFAULTS = {"noise": {"model": "gaussian", "sigma_w": DEFAULT_SIGMA_W}, "algorithm": {}}
+_SECTION_DEFAULTS = {"noise": {"model": "gaussian", "sigma_w": DEFAULT_SIGMA_W}, "algorithm": {}, "locate": {}}
 
 
 # --- pydantic errors -> ScenarioError --------------------------------------------------------
@@ -341,15 +415,20 @@ def _emitters(spec: ScenarioSpec) -> list[_Emitter]:
     out = [_Emitter(a.id, -1, a.position, a.normal, a.power_w, a.lambertian_order, a.fov_deg) for a in spec.anchors]
     for j, u in enumerate(spec.units):
         out += [
-            _Emitter(f"{u.id}.{led.id}", j, led.offset, led.normal, led.power_w, led.lambertian_order, led.fov_deg)
+            _Emitter(f"{u.id}.{led.id}", j, u.to_world(led.offset), u.to_world(led.normal), led.power_w,
+                     led.lambertian_order, led.fov_deg)
             for led in u.leds
         ]
     return out
 
 
 def _pds(spec: ScenarioSpec) -> list[tuple[int, str, PdSpec]]:
-    """(unit index, PD id, PD) for every PD, units in order."""
-    return [(j, pid, pd) for j, u in enumerate(spec.units) for pid, pd in zip(u.pd_ids(), u.pds)]
+    """(unit index, PD id, PD) for every PD, units in order; offsets and normals in the world frame."""
+    return [
+        (j, pid, pd.model_copy(update={"offset": u.to_world(pd.offset), "normal": u.to_world(pd.normal)}))
+        for j, u in enumerate(spec.units)
+        for pid, pd in zip(u.pd_ids(), u.pds)
+    ]
 
 
 def _network(spec: ScenarioSpec, links: list[tuple[int, int]]) -> Network:
@@ -537,6 +616,8 @@ class Scenario:
 
     def noise_model(self) -> NoiseModel:
         """The channel noise model named in [noise]."""
+        if isinstance(self.spec.noise, SnrNoiseSpec):
+            return SnrNoise(self.spec.noise.snr_db, self.spec.noise.reference_w)
         return NOISE_MODELS[self.spec.noise.model](self.spec.noise.sigma_w)
 
     def with_overrides(self, mapping: Mapping[str, object]) -> Scenario:
@@ -581,7 +662,7 @@ def _override_targets(raw: dict[str, Any], key: str, source: str) -> list[tuple[
 
     parts = key.split(".")
     head = parts[0]
-    if head in ("scenario", "noise", "algorithm"):
+    if head in ("scenario", "noise", "algorithm", "locate"):
         fields = {n for path, cls in _MODELS.items() if path[:1] == (head,) for n in cls.model_fields}
         if len(parts) != 2 or parts[1] not in fields:
             raise bad(f"[{head}] has no key {'.'.join(parts[1:])!r}")

@@ -16,3 +16,21 @@ def rng() -> np.random.Generator:
 def repo_root() -> Path:
     """The repository root (the directory holding pyproject.toml)."""
     return Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def shen_setup():
+    """The seed 001 scenario (7-PD receiver, 48 LEDs) as a pose problem with its truth."""
+    from coordinator.pose_problem import pose_setup
+    from coordinator.scenario import load_scenario
+
+    return pose_setup(load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "shen2020.toml"))
+
+
+@pytest.fixture(scope="session")
+def zhou_setup():
+    """The seed 002 scenario (one PD, 81 LEDs) as a pose problem with its truth."""
+    from coordinator.pose_problem import pose_setup
+    from coordinator.scenario import load_scenario
+
+    return pose_setup(load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "zhou2018.toml"))

@@ -11,7 +11,7 @@ from enum import IntEnum
 
 import numpy as np
 
-__all__ = ["Status", "STATUS_MESSAGES", "EstimateResult"]
+__all__ = ["Status", "STATUS_MESSAGES", "EstimateResult", "PoseProblem", "PoseEstimator"]
 
 
 class Status(IntEnum):
@@ -22,6 +22,7 @@ class Status(IntEnum):
     LIMIT_CYCLE = 2
     NON_FINITE = 3
     SOLVED = 4  # a non-iterative or externally solved estimate (e.g. the multistart MLE)
+    DEGENERATE = 5  # the geometry cannot determine the unknowns; the estimate is only a fallback
 
 
 STATUS_MESSAGES = {
@@ -30,6 +31,7 @@ STATUS_MESSAGES = {
     Status.LIMIT_CYCLE: "the iterates settled into a limit cycle",
     Status.NON_FINITE: "a non-finite iterate appeared; the last finite one is returned",
     Status.SOLVED: "the solver returned its best estimate",
+    Status.DEGENERATE: "too few usable links for the unknowns: the estimate is a fallback, not a fix",
 }
 
 
@@ -68,3 +70,70 @@ class EstimateResult:
         """One line counting the trials by stopping reason."""
         codes, counts = np.unique(self.status, return_counts=True)
         return "; ".join(f"{n} x {STATUS_MESSAGES[Status(c)]}" for c, n in zip(codes, counts))
+
+
+@dataclass(frozen=True, eq=False)
+class PoseProblem:
+    """One receiver to localise from the anchors alone (seeds 001 and 002).
+
+    Attributes
+    ----------
+    model : ``channel.pose.PoseModel``, the receiver (body frame) and the LEDs it may hear.
+    observed : (pds, leds) bool, the links that are measured (all pairs in seed 001, the lit set
+        Omega_R in seed 002).
+    sigma_w : W, the noise std of every measurement (known to the estimator).
+    room : (3,) m, the room is the box [0, room].
+    height_m : the receiver's height if known (the trilateration baseline needs it), else None.
+    """
+
+    model: object
+    observed: np.ndarray
+    sigma_w: float
+    room: np.ndarray
+    height_m: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "observed", np.asarray(self.observed, dtype=bool))
+        object.__setattr__(self, "room", np.asarray(self.room, dtype=float))
+        shape = (self.model.n_pds, self.model.n_leds)
+        if self.observed.shape != shape:
+            raise ValueError(f"observed must have shape {shape}, got {self.observed.shape}")
+        if not (np.isfinite(self.sigma_w) and self.sigma_w > 0):
+            raise ValueError(f"sigma_w must be a positive finite number, got {self.sigma_w}")
+        if self.room.shape != (3,) or not np.all(self.room > 0):
+            raise ValueError(f"room must be 3 positive sizes, got {self.room}")
+
+
+class PoseEstimator:
+    """Shared interface of the single-receiver pose estimators (STYLE.md §1).
+
+    Parameters are keyword-only constructor arguments, stored as given. ``estimate`` checks its
+    inputs and calls ``_estimate``, which subclasses implement and which does no checks. Results
+    carry x (trials, 1, 3) m, ``extras["rotation"]`` (trials, 3, 3), ``extras["pointing"]``
+    (trials, 3) (the world axis of the receiver, R n0), the cost 1/2 ||y - h||^2 / sigma^2 and, with
+    ``record_history``, per-iteration ``history`` (iterations+1, trials, 1, 3) and
+    ``extras["rotation_history"]`` (iterations+1, trials, 3, 3).
+    """
+
+    def estimate(self, measurements: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
+        """Estimate the pose from measurements (trials, pds, leds) W (unobserved entries ignored)."""
+        if not isinstance(problem, PoseProblem):
+            raise TypeError(f"problem must be a PoseProblem, got {type(problem).__name__}")
+        y = np.asarray(measurements, dtype=float)
+        shape = (problem.model.n_pds, problem.model.n_leds)
+        if y.ndim != 3 or y.shape[1:] != shape:
+            raise ValueError(f"measurements must have shape (trials, {shape[0]}, {shape[1]}), got {y.shape}")
+        if y.shape[0] < 1:
+            raise ValueError("measurements must hold at least one trial")
+        if not np.all(np.isfinite(y[:, problem.observed])):
+            raise ValueError("measurements must be finite on the observed links")
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        return self._estimate(np.where(problem.observed, y, 0.0), problem, rng=rng)
+
+    def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v!r}" for k, v in vars(self).items())
+        return f"{type(self).__name__}({params})"

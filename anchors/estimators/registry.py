@@ -1,0 +1,43 @@
+"""The single-receiver pose estimators by name (``vlpnet locate --estimator NAME``).
+
+Each entry is a ``PoseEstimator`` class that builds from defaults. ``ESTIMATES_ORIENTATION``
+names the ones that also estimate the orientation (the others assume R = I); ``POINTING_MODEL``
+the ones that need seed 002's one-PD receiver.
+"""
+
+from __future__ import annotations
+
+from anchors.estimators.annealing import SimulatedAnnealing
+from anchors.estimators.base import PoseEstimator
+from anchors.estimators.grid import GridSearch
+from anchors.estimators.pass_search import Pass
+from anchors.estimators.pso import ParticleSwarm
+from anchors.estimators.spo_baseline import NewtonRaphson, SpoBaseline
+from anchors.estimators.spo_dlt import SpoDlt
+from anchors.estimators.spo_gn import SpoGaussNewton
+from anchors.estimators.spo_ipm import SpoInteriorPoint
+from anchors.estimators.trilateration import Trilateration
+
+__all__ = ["POSE_ESTIMATORS", "ESTIMATES_ORIENTATION", "POINTING_MODEL", "make_pose_estimator"]
+
+POSE_ESTIMATORS: dict[str, type[PoseEstimator]] = {
+    "spo-dlt": SpoDlt,
+    "spo-gn": SpoGaussNewton,
+    "spo-ipm": SpoInteriorPoint,
+    "spo-baseline": SpoBaseline,
+    "pass": Pass,
+    "pso": ParticleSwarm,
+    "sa": SimulatedAnnealing,
+    "grid": GridSearch,
+    "newton": NewtonRaphson,
+    "trilateration": Trilateration,
+}
+ESTIMATES_ORIENTATION = frozenset({"spo-dlt", "spo-gn", "spo-ipm", "pass", "pso", "sa", "grid"})
+POINTING_MODEL = frozenset({"pass", "pso", "sa", "grid"})
+
+
+def make_pose_estimator(name: str, **params) -> PoseEstimator:
+    """An estimator by name; ValueError naming the known ones for an unknown name."""
+    if name not in POSE_ESTIMATORS:
+        raise ValueError(f"unknown pose estimator {name!r}; choose one of {', '.join(POSE_ESTIMATORS)}")
+    return POSE_ESTIMATORS[name](**params)
