@@ -55,7 +55,8 @@ def dlt_pose(
     M12 = M[:, :, :2]
     U, _, Wt = np.linalg.svd(M12, full_matrices=False)
     T = U @ Wt  # nearest matrix with orthonormal columns
-    lam = np.einsum("tij,tij->t", T, M12) / np.einsum("tij,tij->t", M12, M12)  # step 4 [fix]
+    norm2 = np.einsum("tij,tij->t", M12, M12)
+    lam = np.einsum("tij,tij->t", T, M12) / np.where(norm2 > 0, norm2, 1.0)  # step 4 [fix]
     R = np.stack([T[:, :, 0], T[:, :, 1], np.cross(T[:, :, 0], T[:, :, 1])], axis=1)  # eq. 30
     top = np.array([0.0, 0.0, ceiling_z])
     Me3 = lam[:, None] * M[:, :, 2]
@@ -67,7 +68,7 @@ def dlt_pose(
     nine = np.concatenate([sv, np.zeros((trials, max(0, 9 - sv.shape[1])))], axis=1)
     unique = nine[:, 7] > _RANK_TOL * np.maximum(nine[:, 0], np.finfo(float).tiny)  # 1-D null space
     ok = (valid.sum(axis=1) >= 4) & _rank3(qp, valid) & _rank3(np.broadcast_to(q, qp.shape), valid) & unique
-    ok &= np.all(np.isfinite(r), axis=1) & np.all(np.isfinite(R), axis=(1, 2))
+    ok &= (norm2 > 0) & np.all(np.isfinite(r), axis=1) & np.all(np.isfinite(R), axis=(1, 2))
     return r, R, ok
 
 
