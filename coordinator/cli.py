@@ -14,12 +14,12 @@ from rich.console import Console
 from rich.text import Text
 
 from coordinator.cli_args import BadInput
-from coordinator.commands import bound, run
+from coordinator.commands import bound, locate, run
 from coordinator.scenario import ScenarioError
 
 __all__ = ["main", "build_parser"]
 
-COMMANDS = (run, bound)
+COMMANDS = (run, bound, locate)
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 
