@@ -18,7 +18,7 @@ import numpy as np
 from channel.links import link_gains
 from channel.network import Network
 
-__all__ = ["closest_connected_led", "strongest_led", "INITIALISERS"]
+__all__ = ["closest_connected_led", "strongest_led", "pose_start", "INITIALISERS", "POSE_INITIALISERS"]
 
 
 def _place(network: Network, choice: np.ndarray, dim: int, room: np.ndarray) -> np.ndarray:
@@ -60,4 +60,20 @@ def strongest_led(network: Network, measurements: np.ndarray, *, dim: int, room:
     return _place(network, choice, dim, room)
 
 
-INITIALISERS = ("closest-led", "strongest-led")
+def pose_start(estimator, problem, measurements: np.ndarray, *, rng: np.random.Generator, dim: int) -> np.ndarray:
+    """(trials, dim) a unit's start from a single-receiver pose estimator on its ceiling links.
+
+    estimator : an ``anchors.estimators`` PoseEstimator; measurements : (trials, pds, leds) W.
+    A trial flagged DEGENERATE starts at the centre of the room.
+    """
+    from anchors.estimators.base import Status
+
+    result = estimator.estimate(measurements, problem, rng=rng)
+    x = np.where((result.status == Status.DEGENERATE)[:, None], problem.room / 2.0, result.x[:, 0])
+    return x[:, :dim]
+
+
+INITIALISERS = ("closest-led", "strongest-led", "rss-ml", "spo", "pass")
+# [algorithm] init -> (pose estimator, orientation unknown?): "rss-ml" is the position-only RSS ML
+# with the unit's orientation known; "spo" and "pass" estimate the orientation too (seeds 001, 002).
+POSE_INITIALISERS = {"rss-ml": ("spo-baseline", False), "spo": ("spo-ipm", True), "pass": ("pass", True)}

@@ -24,6 +24,7 @@ from coordinator.pose_problem import PoseSetup, draw_pose_measurements, pose_set
 from coordinator.scenario import Scenario, ScenarioError
 
 __all__ = ["LocatePoint", "LocateOutcome", "run_locate", "pose_bound", "pose_errors", "estimator_rng", "status_counts",
+           "unknown_orientation_bounds",
            "bound_orientation_deg"]
 
 _BATCH = 25  # trials per estimator call: progress granularity and what an interrupt can lose
@@ -152,3 +153,15 @@ def _point(snr, setup: PoseSetup, parts: list[EstimateResult], wall: float) -> L
 def status_counts(result: EstimateResult) -> dict[str, int]:
     """Trials per stopping reason, by lower-case Status name."""
     return {Status(c).name.lower(): int(n) for c, n in zip(*np.unique(result.status, return_counts=True))}
+
+
+def unknown_orientation_bounds(scenario: Scenario) -> dict[str, tuple[float, float]]:
+    """unit id -> (position CRB m, orientation CRB deg) from the anchors alone, for every unit whose
+    orientation is given and not known (the pose bounds of seeds 001/002)."""
+    out = {}
+    for u in scenario.spec.units:
+        if u.orientation is not None and not u.orientation.known:
+            setup = pose_setup(scenario, u.id)
+            bound = pose_bound(setup)
+            out[u.id] = (bound.position_m, bound_orientation_deg(setup, bound))
+    return out

@@ -62,15 +62,20 @@ def scatter_links(scenario: Scenario, setup: PoseSetup, link_values: np.ndarray)
     return out, mask
 
 
-def pose_setup(scenario: Scenario, unit: str | None = None, *, observe: str | None = None) -> PoseSetup:
-    """The pose problem of ``unit`` (default ``locate_unit``) with [locate] observe unless given."""
+def pose_setup(
+    scenario: Scenario, unit: str | None = None, *, observe: str | None = None, world_frame: bool = False
+) -> PoseSetup:
+    """The pose problem of ``unit`` (default ``locate_unit``) with [locate] observe unless given.
+
+    world_frame : describe the hardware in the world frame with R = I (the orientation known).
+    """
     unit = unit or locate_unit(scenario)
     j = scenario.unit_ids.index(unit)
     spec_unit = scenario.spec.units[j]
     net = scenario.network()
     anchors = net.anchor_indices
     pds = np.flatnonzero(net.pd_unit == j)
-    if spec_unit.orientation is None:
+    if spec_unit.orientation is None or world_frame:
         R = np.eye(3)
         offset, normal = net.pd_offset[pds], net.pd_normal[pds]
     else:

@@ -14,7 +14,7 @@ import numpy as np
 from agents.engine import EngineOptions, run_engine
 from agents.sets import build_sets
 from anchors.estimators.base import EstimateResult
-from anchors.initialisation import closest_connected_led, strongest_led
+from anchors.initialisation import POSE_INITIALISERS, closest_connected_led, strongest_led
 from anchors.mle import MultistartMLE
 from channel.fisher import crlb_per_unit
 from channel.links import link_gains
@@ -123,6 +123,10 @@ def _initial(scenario: Scenario, measurements: np.ndarray) -> np.ndarray:
     trials = measurements.shape[0]
     if scenario.algorithm.init == "strongest-led":
         return strongest_led(network, measurements, dim=dim, room=room)
+    if scenario.algorithm.init in POSE_INITIALISERS:
+        from coordinator.pose_init import pose_initial
+
+        return pose_initial(scenario, measurements, scenario.algorithm.init)
     z0 = closest_connected_led(network, scenario.truth, dim=dim, room=room)
     return np.broadcast_to(z0, (trials, *z0.shape)).copy()
 

@@ -33,6 +33,8 @@ def centre_start(problem: PoseProblem, trials: int) -> tuple[np.ndarray, np.ndar
 def _rank3(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """(trials,) True where the valid rows of points (trials, n, 3) span 3 dimensions."""
     sv = np.linalg.svd(np.where(valid[..., None], points, 0.0), compute_uv=False)
+    if sv.shape[-1] < 3:  # fewer than 3 PDs
+        return np.zeros(points.shape[0], bool)
     return sv[..., 2] > _RANK_TOL * np.maximum(sv[..., 0], np.finfo(float).tiny)
 
 

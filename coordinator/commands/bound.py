@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_bound(args: argparse.Namespace, console: Console) -> int:
+    from coordinator.locate import unknown_orientation_bounds
     from coordinator.runner import bounds
 
     scenario = scenario_from_args(args)
@@ -39,6 +40,10 @@ def _cmd_bound(args: argparse.Namespace, console: Console) -> int:
         "crlb_rmse_m": num(np.sqrt(np.mean(coop**2))),
         "crlb_noncoop_rmse_m": num(np.sqrt(np.mean(noncoop**2))),
     }
+    pose = unknown_orientation_bounds(scenario)
+    for u in report["units"]:
+        if u["id"] in pose:  # orientation unknown: the pose CRB from the anchors alone (seeds 001/002)
+            u["pose_crb_position_m"], u["pose_crb_orientation_deg"] = (num(v) for v in pose[u["id"]])
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
@@ -51,6 +56,14 @@ def _cmd_bound(args: argparse.Namespace, console: Console) -> int:
     t.add_section()
     t.add_row("RMS", fmt(report["crlb_noncoop_rmse_m"]), fmt(report["crlb_rmse_m"]), "")
     console.print(t)
+    if pose:
+        p = Table(title="orientation unknown: pose CRB from the anchors alone (position m, orientation deg)")
+        for col in ("unit", "position (m)", "orientation (deg)"):
+            p.add_column(col, justify="right")
+        for u in report["units"]:
+            if u["id"] in pose:
+                p.add_row(u["id"], fmt(u["pose_crb_position_m"]), fmt(u["pose_crb_orientation_deg"]))
+        console.print(p)
     return 0
 
 
