@@ -141,7 +141,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     size = _SIZES[bool(quick)]
     rng = np.random.default_rng(2020)
     model = receiver_model()
-    steps, total = 0, 7
+    steps, total = 0, 6
     found: list[Claim] = []
 
     def claim(figure, statement, paper_value, vlpnet_value, holds, reason=""):

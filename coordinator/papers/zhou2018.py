@@ -57,9 +57,14 @@ def random_problem(model, rng: np.random.Generator, snr_db: float):
 
 
 def _run(estimators, model, rng, snr_db, trials, progress=None, history=False):
-    """name -> dict(pos (n,), ori (n,), wall_s, curves) over ``trials`` random poses."""
+    """name -> dict(pos (n,), ori (n,), wall_s, curves) over ``trials`` random poses.
+
+    Poses and noise come from ``rng``; each estimator gets its own stream per trial, spawned
+    from one draw of ``rng``, so every estimator sees the same cases whatever the others are.
+    """
     out = {name: {"pos": [], "ori": [], "wall_s": 0.0, "curves": []} for name in estimators}
     crb_pos, crb_ori, done = [], [], 0
+    root = np.random.SeedSequence(int(rng.integers(2**63)))
     while done < trials:
         case = random_problem(model, rng, snr_db)
         if case is None:
@@ -69,11 +74,12 @@ def _run(estimators, model, rng, snr_db, trials, progress=None, history=False):
         bound = pointing_crb(model, x, u, problem.sigma_w, problem.observed)
         crb_pos.append(bound.position_m)
         crb_ori.append(bound.orientation)
-        for name, est in estimators.items():
+        for k, (name, est) in enumerate(estimators.items()):
             if history and hasattr(est, "record_history"):
                 est = type(est)(**{**vars(est), "record_history": True})
             start = time.perf_counter()
-            res = est.estimate(y[None, None], problem, rng=rng)
+            stream = np.random.default_rng(np.random.SeedSequence(root.entropy, spawn_key=(done, k)))
+            res = est.estimate(y[None, None], problem, rng=stream)
             out[name]["wall_s"] += time.perf_counter() - start
             out[name]["pos"].append(np.linalg.norm(res.x[0, 0] - x))
             out[name]["ori"].append(np.linalg.norm(res.extras["pointing"][0] - u))
