@@ -21,6 +21,7 @@ from anchors.estimators.spo_baseline import SpoBaseline
 from anchors.estimators.spo_dlt import dlt_pose
 from anchors.estimators.spo_gn import SpoGaussNewton
 from anchors.estimators.spo_ipm import SpoInteriorPoint
+from channel.finite_differences import relative_jacobian_error
 from channel.pose import PoseModel, pose_gains, pose_jacobian, retract, rotation_errors
 from channel.pose_fisher import pose_crb
 from coordinator.claims import Claim
@@ -109,16 +110,8 @@ def _jacobian_check(model, rng) -> float:
     """Max relative error of the analytic Jacobian against central differences at random poses."""
     r = np.column_stack([rng.uniform(1.5, 6.5, 8), rng.uniform(1.5, 4.5, 8), rng.uniform(0.5, 2.0, 8)])
     R = Rotation.from_rotvec(rng.normal(scale=0.4, size=(8, 3))).as_matrix()
-    h, jac = pose_jacobian(model, r, R)
-    step, cols, inside = 1e-6, [], h > 0
-    for k in range(6):
-        e = np.zeros((8, 6))
-        e[:, k] = step
-        hp, hm = pose_gains(model, *retract(r, R, e)), pose_gains(model, *retract(r, R, -e))
-        inside &= (hp > 0) & (hm > 0)
-        cols.append((hp - hm) / (2 * step))
-    fd = np.stack(cols, axis=-1)
-    return float(np.max(np.linalg.norm(jac[inside] - fd[inside], axis=-1) / np.linalg.norm(fd[inside], axis=-1)))
+    _, jac = pose_jacobian(model, r, R)
+    return relative_jacobian_error(jac, lambda d: pose_gains(model, *retract(r, R, np.broadcast_to(d, (8, 6)))))
 
 
 def _dlt_check(model, r, R) -> float:

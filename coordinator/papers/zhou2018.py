@@ -22,6 +22,7 @@ from anchors.estimators.pass_search import Pass
 from anchors.estimators.pso import ParticleSwarm
 from anchors.estimators.spo_baseline import NewtonRaphson
 from anchors.estimators.trilateration import Trilateration
+from channel.finite_differences import central_differences
 from channel.pointing import pointing_gains, pointing_jacobian
 from channel.pose_fisher import pointing_crb
 from coordinator.claims import Claim
@@ -102,12 +103,7 @@ def _fim_check(model) -> tuple[float, int, float]:
     h, _ = pointing_jacobian(model, x, u)
     lit = h > 0
     bound = pointing_crb(model, x, u, 1.0, lit[None])
-    cols = []
-    for k in range(6):
-        e = np.zeros(6)
-        e[k] = 1e-6
-        cols.append((pointing_gains(model, x + e[:3], u + e[3:]) - pointing_gains(model, x - e[:3], u - e[3:])) / 2e-6)
-    G = np.stack(cols, -1)[lit]
+    G = central_differences(lambda d: pointing_gains(model, x + d[:3], u + d[3:]), 6)[0][lit]
     fd = G.T @ G
     err = float(np.abs(bound.fisher - fd).max() / np.abs(fd).max())
     eig, vec = np.linalg.eigh(bound.fisher)

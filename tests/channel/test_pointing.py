@@ -3,6 +3,7 @@
 import numpy as np
 from numpy.testing import assert_allclose
 
+from channel.finite_differences import relative_jacobian_error
 from channel.pointing import check_pointing_model, pointing_gains, pointing_jacobian
 
 
@@ -16,18 +17,8 @@ def _states(rng, n):
 def test_pointing_jacobian_matches_central_differences(zhou_setup, rng):
     model = zhou_setup.problem.model
     x, u = _states(rng, 5)
-    h, jac = pointing_jacobian(model, x, u)
-    step = 1e-6
-    fd = np.zeros_like(jac)
-    for k in range(6):
-        e = np.zeros(6)
-        e[k] = step
-        hp = pointing_gains(model, x + e[:3], u + e[3:])
-        hm = pointing_gains(model, x - e[:3], u - e[3:])
-        fd[..., k] = (hp - hm) / (2 * step)
-    lit = h > 1e-3 * h.max()
-    err = np.linalg.norm(jac[lit] - fd[lit], axis=-1) / np.linalg.norm(fd[lit], axis=-1)
-    assert err.max() < 1e-6
+    _, jac = pointing_jacobian(model, x, u)
+    assert relative_jacobian_error(jac, lambda d: pointing_gains(model, x + d[:3], u + d[3:])) < 1e-6
 
 
 def test_pointing_gain_depends_only_on_the_direction_of_u(zhou_setup, rng):

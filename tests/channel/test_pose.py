@@ -5,6 +5,7 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation
 
+from channel.finite_differences import central_differences, relative_jacobian_error
 from channel.lambertian import los_gain
 from channel.pose import pose_gains, pose_jacobian, retract, rotation_errors
 
@@ -18,23 +19,13 @@ def _random_poses(rng, n):
 def test_pose_jacobian_matches_central_differences(shen_setup, rng):
     model = shen_setup.problem.model
     r, R = _random_poses(rng, 6)
-    h, jac = pose_jacobian(model, r, R)
-    step = 1e-6
-    fd = np.zeros_like(jac)
-    for k in range(6):
-        e = np.zeros(6)
-        e[k] = step
-        hp = pose_gains(model, *retract(r, R, np.broadcast_to(e, (6, 6))))
-        hm = pose_gains(model, *retract(r, R, np.broadcast_to(-e, (6, 6))))
-        fd[..., k] = (hp - hm) / (2 * step)
-    lit = h > 0
-    # links near a FOV edge switch on or off within the step; compare those fully inside
-    hp_all = np.stack([pose_gains(model, *retract(r, R, np.broadcast_to(s * np.eye(6)[k] * step, (6, 6))))
-                       for k in range(6) for s in (1, -1)])
-    inside = lit & np.all(hp_all > 0, axis=0)
-    assert inside.sum() > 100
-    err = np.linalg.norm(jac[inside] - fd[inside], axis=-1) / np.linalg.norm(fd[inside], axis=-1)
-    assert err.max() < 1e-6
+    _, jac = pose_jacobian(model, r, R)
+
+    def perturbed(d):  # h(r + d_r, exp(d_R^) R): the left perturbation of eq. 12
+        return pose_gains(model, *retract(r, R, np.broadcast_to(d, (6, 6))))
+
+    assert central_differences(perturbed, 6)[1].sum() > 100  # enough links away from a FOV edge
+    assert relative_jacobian_error(jac, perturbed) < 1e-6
 
 
 def test_pose_gains_match_thesis_los_gain_for_world_pds(shen_setup, rng):

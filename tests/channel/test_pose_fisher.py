@@ -4,7 +4,8 @@ import numpy as np
 from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation
 
-from channel.pointing import pointing_jacobian
+from channel.finite_differences import central_differences
+from channel.pointing import pointing_gains, pointing_jacobian
 from channel.pose_fisher import pointing_crb, pose_crb
 
 
@@ -54,15 +55,7 @@ def test_pointing_fisher_equals_finite_difference_jtwj(zhou_setup, rng):
     x, u = np.array([3.0, 5.0, 1.2]), Rotation.from_rotvec([0.3, -0.2, 0]).apply([0, 0, 1.0])
     observed = pointing_jacobian(p.model, x, u)[0] > 0
     bound = pointing_crb(p.model, x, u, p.sigma_w, observed)
-    step = 1e-6
-    from channel.pointing import pointing_gains
-
-    cols = []
-    for k in range(6):
-        e = np.zeros(6)
-        e[k] = step
-        cols.append((pointing_gains(p.model, x + e[:3], u + e[3:]) - pointing_gains(p.model, x - e[:3], u - e[3:])) / (2 * step))
-    G = np.stack(cols, axis=-1)[observed]
+    G = central_differences(lambda d: pointing_gains(p.model, x + d[:3], u + d[3:]), 6)[0][observed]
     assert_allclose(bound.fisher, G.T @ G / p.sigma_w**2, rtol=1e-6, atol=1e-6 * np.abs(bound.fisher).max())
 
 
