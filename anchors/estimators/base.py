@@ -11,6 +11,8 @@ from enum import IntEnum
 
 import numpy as np
 
+from channel.pose import PoseModel
+
 __all__ = ["Status", "STATUS_MESSAGES", "EstimateResult", "PoseProblem", "PoseEstimator"]
 
 
@@ -86,7 +88,7 @@ class PoseProblem:
     height_m : the receiver's height if known (the trilateration baseline needs it), else None.
     """
 
-    model: object
+    model: PoseModel
     observed: np.ndarray
     sigma_w: float
     room: np.ndarray
@@ -117,6 +119,7 @@ class PoseEstimator:
 
     def estimate(self, measurements: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         """Estimate the pose from measurements (trials, pds, leds) W (unobserved entries ignored)."""
+        self._check_params()
         if not isinstance(problem, PoseProblem):
             raise TypeError(f"problem must be a PoseProblem, got {type(problem).__name__}")
         y = np.asarray(measurements, dtype=float)
@@ -133,6 +136,19 @@ class PoseEstimator:
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         raise NotImplementedError
+
+    def _check_params(self) -> None:
+        """Every numeric parameter must be finite and >= 0, counts >= 1 (ValueError naming it)."""
+        for name, value in vars(self).items():
+            values = value if isinstance(value, tuple) else (value,)
+            for v in values:
+                if isinstance(v, bool) or not isinstance(v, int | float):
+                    continue
+                if not np.isfinite(v) or v < 0 or (isinstance(v, int) and v < 1 and name not in self._may_be_zero):
+                    raise ValueError(f"{type(self).__name__}: parameter {name}={value!r} must be a finite number >= "
+                                     f"{0 if isinstance(v, float) or name in self._may_be_zero else 1}")
+
+    _may_be_zero: frozenset[str] = frozenset({"halvings"})
 
     def __repr__(self) -> str:
         params = ", ".join(f"{k}={v!r}" for k, v in vars(self).items())

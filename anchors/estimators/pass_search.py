@@ -121,8 +121,9 @@ class Pass(PoseEstimator):
             d = l0 * d + l1 * (gb - alpha) + l2 * (lb - alpha)  # eq. 12
             # random transition by belief rank (eq. 24, [default A2]); rank 0 = best
             q = rank_q[np.argsort(np.argsort(-ll, axis=1), axis=1)][..., None]
-            std = np.concatenate([np.broadcast_to(self.sigma_x[0] + (self.sigma_x[1] - self.sigma_x[0]) * q, (trials, n, 3)),
-                                  np.broadcast_to(self.sigma_u[0] + (self.sigma_u[1] - self.sigma_u[0]) * q, (trials, n, 3))], -1)
+            std_x = self.sigma_x[0] + (self.sigma_x[1] - self.sigma_x[0]) * q
+            std_u = self.sigma_u[0] + (self.sigma_u[1] - self.sigma_u[0]) * q
+            std = np.concatenate([np.broadcast_to(std_x, (trials, n, 3)), np.broadcast_to(std_u, (trials, n, 3))], -1)
             cand = alpha + self.step * d + std * rng.standard_normal((trials, n, 6))  # eq. 9
             xb, ub = project(cand[..., :3], cand[..., 3:], room)
             ll_b = log_likelihood(problem, y, xb, ub)

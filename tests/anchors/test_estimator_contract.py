@@ -89,3 +89,13 @@ def test_pose_problem_rejects_a_mask_of_the_wrong_shape(shen_setup):
         replace(shen_setup.problem, observed=np.ones((2, 2), bool))
     with pytest.raises(ValueError, match="sigma_w"):
         PoseProblem(shen_setup.problem.model, shen_setup.problem.observed, float("nan"), np.ones(3))
+
+
+def test_estimator_rejects_bad_parameters(name, shen_setup):
+    est = POSE_ESTIMATORS[name]()
+    numeric = [k for k, v in vars(est).items() if isinstance(v, int | float) and not isinstance(v, bool)]
+    if not numeric:
+        pytest.skip("no numeric parameters")
+    bad = POSE_ESTIMATORS[name](**{numeric[0]: -1})
+    with pytest.raises(ValueError, match=numeric[0]):
+        bad.estimate(np.zeros((1, *shen_setup.problem.observed.shape)), shen_setup.problem, rng=np.random.default_rng(0))
