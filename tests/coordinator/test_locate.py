@@ -71,3 +71,23 @@ def test_bound_reports_the_pose_crb_for_an_unknown_orientation(repo_root, capsys
     assert 0.05 < unit["pose_crb_position_m"] < 0.2 and 5 < unit["pose_crb_orientation_deg"] < 13
     assert main(["bound", "--json"]) == 0
     assert "pose_crb_position_m" not in json.loads(capsys.readouterr().out)["units"][0]
+
+
+def test_locate_interrupted_leaves_a_valid_partial_summary(repo_root, tmp_path, monkeypatch):
+    from anchors.estimators.spo_baseline import SpoBaseline
+
+    calls = {"n": 0}
+    original = SpoBaseline._estimate
+
+    def interrupt_second_batch(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(SpoBaseline, "_estimate", interrupt_second_batch)
+    code = main(["locate", str(repo_root / "scenarios" / "shen2020.toml"), "--estimator", "spo-baseline",
+                 "--trials", "60", "--out", str(tmp_path), "--quiet"])
+    assert code == 130
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["complete"] is False and s["points"][0]["trials"] == 25
