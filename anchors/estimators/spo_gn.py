@@ -1,7 +1,7 @@
 """Gauss-Newton on SO(3) x R^3 (seed 001, eqs. 11 and 15, after Taylor & Kriegman).
 
-Runs ``manifold_ls.gauss_newton`` from the DLT and from {b/2, I} and keeps the better end per
-trial (spec §4.3 step 7). [default, spec §4.1] alpha = 1 halved until the cost decreases
+Runs ``manifold_ls.gauss_newton`` from the DLT and from {b/2, I} (and the yaw starts of
+``spo_starts``) and keeps the best end per trial (spec §4.3 step 7). [default, spec §4.1] alpha = 1 halved until the cost decreases
 (``halvings = 20``); ``halvings = 0`` is the paper's literal alpha = 1, which diverges often. No
 box constraint (the paper attributes GN's outliers outside the room to this).
 """
@@ -13,7 +13,7 @@ import numpy as np
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem
 from anchors.estimators.manifold_ls import gauss_newton
 from anchors.estimators.pose_result import flag_degenerate, pose_result
-from anchors.estimators.spo_starts import keep_better, two_starts
+from anchors.estimators.spo_starts import keep_better, starts
 
 __all__ = ["SpoGaussNewton"]
 
@@ -26,21 +26,24 @@ class SpoGaussNewton(PoseEstimator):
     max_iterations : iteration cap (30).
     tol : stop when ||Delta|| < tol (1e-10).
     halvings : backtracking halvings of alpha (20); 0 for the pure alpha = 1 step.
+    yaw_starts : centre starts {b/2, R_z(2 pi k / n)} beside the DLT (1: the paper's {b/2, I}).
     record_history : keep per-iteration positions and rotations.
     """
 
-    def __init__(self, *, max_iterations: int = 30, tol: float = 1e-10, halvings: int = 20,
+    def __init__(self, *, max_iterations: int = 30, tol: float = 1e-10, halvings: int = 20, yaw_starts: int = 2,
                  record_history: bool = False) -> None:
         self.max_iterations = max_iterations
+        self.yaw_starts = yaw_starts
         self.tol = tol
         self.halvings = halvings
         self.record_history = record_history
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
-        r0, R0, yy = two_starts(y, problem)
+        r0, R0, yy = starts(y, problem, self.yaw_starts)
         p = gauss_newton(problem, yy, r0, R0, max_iterations=self.max_iterations, tol=self.tol,
                          halvings=self.halvings, record_history=self.record_history)
-        r, R, f, it, st = keep_better(p.cost, p.r, p.R, p.cost, p.iterations, p.status)
-        hist = keep_better(p.cost, p.r_history, p.R_history, axis=1) if self.record_history else (None, None)
+        n = len(y)
+        r, R, f, it, st = keep_better(p.cost, n, p.r, p.R, p.cost, p.iterations, p.status)
+        hist = keep_better(p.cost, n, p.r_history, p.R_history, axis=1) if self.record_history else (None, None)
         return pose_result(r, R, cost=f, iterations=it, status=flag_degenerate(st, problem, y, 6),
                            r_history=hist[0], R_history=hist[1])

@@ -13,8 +13,8 @@ with the fraction-to-boundary step lengths of eq. 19 (tau = 0.995, ||alpha Delta
 m = f - mu sum log s + iota ||c - s||_1 (eq. 21, iota = 10 max(1, ||z||_inf)), the update of eq. 20,
 and the KKT error eps = max(||A^T z - g||, ||S z - mu 1||, ||c - s||) (eq. 22). [defaults, spec
 §4.2] mu0 = 1, mu <- 0.2 mu, inner tolerance max(1e-6, mu), 20 outer x 50 inner iterations, stop
-once mu < 1e-9; every inner iteration counts as one iteration. Runs from the DLT and {b/2, I} and
-keeps the better end per trial.
+once mu < 1e-9; every inner iteration counts as one iteration. Runs from the DLT and {b/2, I} (and
+the yaw starts of ``spo_starts``) and keeps the best end per trial.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem, Status
 from anchors.estimators.manifold_ls import cost, line_search, stacked_jacobian
 from anchors.estimators.pose_result import flag_degenerate, pose_result
-from anchors.estimators.spo_starts import keep_better, two_starts
+from anchors.estimators.spo_starts import keep_better, starts
 from channel.pose import retract
 
 __all__ = ["SpoInteriorPoint"]
@@ -63,13 +63,15 @@ class SpoInteriorPoint(PoseEstimator):
     tol : KKT tolerance eps_TOL.
     max_outer, max_inner : I_max, J_max.
     halvings : backtracking halvings on the merit.
+    yaw_starts : centre starts {b/2, R_z(2 pi k / n)} beside the DLT (1: the paper's {b/2, I}).
     record_history : keep per-iteration positions and rotations.
     """
 
     def __init__(self, *, mu0: float = 1.0, mu_decay: float = 0.2, mu_min: float = 1e-9, tau: float = 0.995,
                  rotation_cap: float | None = None, tol: float = 1e-6, max_outer: int = 20, max_inner: int = 50,
-                 halvings: int = 30, record_history: bool = False) -> None:
+                 halvings: int = 30, yaw_starts: int = 2, record_history: bool = False) -> None:
         self.mu0 = mu0
+        self.yaw_starts = yaw_starts
         self.mu_decay = mu_decay
         self.mu_min = mu_min
         self.tau = tau
@@ -81,10 +83,11 @@ class SpoInteriorPoint(PoseEstimator):
         self.record_history = record_history
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
-        r0, R0, yy = two_starts(y, problem)
+        r0, R0, yy = starts(y, problem, self.yaw_starts)
         r2, R2, f2, it2, st2, hr, hR = self._solve(problem, yy, r0, R0)
-        r, R, f, it, st = keep_better(f2, r2, R2, f2, it2, st2)
-        hist = keep_better(f2, hr, hR, axis=1) if self.record_history else (None, None)
+        n = len(y)
+        r, R, f, it, st = keep_better(f2, n, r2, R2, f2, it2, st2)
+        hist = keep_better(f2, n, hr, hR, axis=1) if self.record_history else (None, None)
         return pose_result(r, R, cost=f, iterations=it, status=flag_degenerate(st, problem, y, 6),
                            r_history=hist[0], R_history=hist[1])
 
@@ -102,6 +105,7 @@ class SpoInteriorPoint(PoseEstimator):
         hist_r, hist_R = [st.r.copy()], [st.R.copy()]
         for _ in range(self.max_outer):
             active = ~failed
+            stuck = np.zeros(trials, bool)  # no merit decrease along the Newton step: stationary to round-off
             for _ in range(self.max_inner):
                 res, jac = stacked_jacobian(problem, y, st.r, st.R)
                 g = np.einsum("tmi,tm->ti", jac, res) / sig2
@@ -142,6 +146,7 @@ class SpoInteriorPoint(PoseEstimator):
                 st.s = np.where(move[:, None], st.s + a_s[:, None] * ds, st.s)
                 st.z = np.where(move[:, None], st.z + a_z[:, None] * dz, st.z)
                 iterations += active
+                stuck |= stalled
                 active &= ~stalled
                 if self.record_history:
                     hist_r.append(st.r.copy())
@@ -152,7 +157,7 @@ class SpoInteriorPoint(PoseEstimator):
         f = cost(problem, y, st.r, st.R)
         bad = failed | ~np.isfinite(f)
         status = np.where(bad, int(Status.NON_FINITE),
-                          np.where(converged, int(Status.DELTA_REACHED), int(Status.MAX_ITERATIONS)))
+                          np.where(converged | stuck, int(Status.DELTA_REACHED), int(Status.MAX_ITERATIONS)))
         r_out = np.where(bad[:, None], r0, st.r)
         R_out = np.where(bad[:, None, None], R0, st.R)
         f = np.where(bad, cost(problem, y, r0, R0), f)

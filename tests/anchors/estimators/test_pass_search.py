@@ -46,12 +46,14 @@ def test_pass_beats_pso_and_sa_at_an_equal_budget_quick():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # minutes on a loaded 2-core machine
 def test_pass_beats_pso_and_sa_at_an_equal_budget_over_200_poses():
     err = _ranking(200, seed=8)
     assert err["PASS"] < err["PSO"] and err["PASS"] < err["SA"]
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # minutes on a loaded 2-core machine
 def test_pass_error_falls_with_snr():
     model = _model()
     medians = [np.median(_run({"PASS": Pass()}, model, np.random.default_rng(9), snr, 60)[0]["PASS"]["pos"])

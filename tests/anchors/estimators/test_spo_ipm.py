@@ -31,6 +31,7 @@ def test_ipm_rmse_is_near_the_crb_at_20db_quick():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # minutes on a loaded 2-core machine
 def test_ipm_rmse_is_within_125_percent_of_the_crb_over_200_trials():
     r, R = path_poses(np.linspace(0, 2 * np.pi, 8, endpoint=False) + np.pi / 8)
     pos, rot = _efficiency(r, R, trials=25, seed=2)
