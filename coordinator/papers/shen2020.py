@@ -159,7 +159,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     for name, est in (("IPM", SpoInteriorPoint()), ("GN", SpoGaussNewton())):
         res = est.estimate(y0, p0, rng=rng)
         worst[name] = float(np.max(np.linalg.norm(res.x[:, 0] - rn, axis=-1)))
-    claim("Sec. III", "from the DLT and {b/2, I} (better cost kept) IPM and GN reach the noiseless truth",
+    claim("Sec. III", "from the DLT and the centre starts (best cost kept) IPM and GN reach the noiseless truth",
           "error <= 1e-6 m at every path point (spec target 3)",
           f"max error IPM {worst['IPM']:.1e} m, GN {worst['GN']:.1e} m over {len(rn)} points",
           max(worst.values()) <= 1e-6)
