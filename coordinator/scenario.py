@@ -31,6 +31,7 @@ import numpy as np
 from pydantic import (
     AfterValidator,
     BaseModel,
+    model_validator,
     ConfigDict,
     Discriminator,
     Field,
@@ -47,7 +48,9 @@ from channel.noise import (
     NoiseModel,
     OutlierNoise,
     ShotThermalNoise,
+    SnrNoise,
 )
+from scipy.spatial.transform import Rotation
 
 __all__ = [
     "ScenarioError",
@@ -69,6 +72,9 @@ __all__ = [
     "LedSpec",
     "CommsSpec",
     "FaultSpec",
+    "SnrNoiseSpec",
+    "OrientationSpec",
+    "LocateSpec",
 ]
 
 DEFAULT_SIGMA_W = 1.336e-8  # W, calibrated against the thesis (spec/seed004_ch5.md §6)
@@ -186,12 +192,22 @@ class MismatchNoiseSpec(_Model):
     perturbation: Literal["random", "fixed"] = "random"
 
 
+class SnrNoiseSpec(_Model):
+    """[noise] model = "snr": Gaussian noise set by an SNR (dB); nominal with ``reference_w``
+    (seed 001: reference_w = A_R P_t R_p / (2 pi)), else relative to the mean received power (seed 002)."""
+
+    model: Literal["snr"]
+    snr_db: float
+    reference_w: _Positive | None = None
+
+
 _NOISE_SPECS: dict[str, type[_Model]] = {
     "gaussian": GaussianNoiseSpec,
     "exponential": ExponentialNoiseSpec,
     "shot-thermal": ShotThermalNoiseSpec,
     "outliers": OutlierNoiseSpec,
     "mismatch": MismatchNoiseSpec,
+    "snr": SnrNoiseSpec,
 }
 
 
@@ -206,7 +222,8 @@ _NoiseSpec = Annotated[
     | Annotated[ExponentialNoiseSpec, Tag("exponential")]
     | Annotated[ShotThermalNoiseSpec, Tag("shot-thermal")]
     | Annotated[OutlierNoiseSpec, Tag("outliers")]
-    | Annotated[MismatchNoiseSpec, Tag("mismatch")],
+    | Annotated[MismatchNoiseSpec, Tag("mismatch")]
+    | Annotated[SnrNoiseSpec, Tag("snr")],
     Discriminator(_noise_tag),
 ]
 
@@ -223,7 +240,7 @@ class AlgorithmSpec(_Model):
     delta: Annotated[float, Field(ge=0)] = 1e-10  # m^2, stop when sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta (0: run to the cap)
     schedule: Literal["sequential", "synchronous", "asynchronous"] = "sequential"
     epsilon: _Positive = 1e-9  # the epsilon of eqs. 5.36/5.39
-    init: Literal["closest-led", "strongest-led"] = "closest-led"
+    init: Literal["closest-led", "strongest-led", "rss-ml", "spo", "pass"] = "closest-led"
     mle_starts: Annotated[int, Field(ge=1)] = 100
 
 
@@ -260,6 +277,38 @@ class LedSpec(_Model):
     fov_deg: _Fov = 90.0
 
 
+class OrientationSpec(_Model):
+    """units.orientation: the unit's true rotation body -> world (x_world = x + R x_body), given as
+    exactly one of ``rotvec_deg`` (axis * angle), ``euler_deg`` (with ``euler_seq``, scipy's
+    convention: lower case extrinsic, upper case intrinsic) or ``quaternion`` ([x, y, z, w], unit).
+    With an orientation the unit's PD and LED offsets and normals are in the body frame, and the
+    orientation is unknown to the unit unless ``known = true`` (seeds 001/002)."""
+
+    rotvec_deg: _Vec3 | None = None
+    euler_deg: _Vec3 | None = None
+    euler_seq: Annotated[str, Field(pattern=r"^([xyz]{3}|[XYZ]{3})$")] = "xyz"
+    quaternion: Annotated[list[float], Field(min_length=4, max_length=4)] | None = None
+    known: bool = False
+
+    @model_validator(mode="after")
+    def _one_rotation(self) -> "OrientationSpec":
+        given = [k for k in ("rotvec_deg", "euler_deg", "quaternion") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of rotvec_deg, euler_deg, quaternion (got {len(given)})")
+        if self.quaternion is not None and abs(math.sqrt(sum(c * c for c in self.quaternion)) - 1.0) > 1e-6:
+            norm = math.sqrt(sum(c * c for c in self.quaternion))
+            raise ValueError(f"quaternion must have norm 1, got {norm:.6g}")
+        return self
+
+    def rotation(self) -> Rotation:
+        """The rotation as a scipy ``Rotation``."""
+        if self.quaternion is not None:
+            return Rotation.from_quat(self.quaternion)
+        if self.rotvec_deg is not None:
+            return Rotation.from_rotvec(self.rotvec_deg, degrees=True)
+        return Rotation.from_euler(self.euler_seq, self.euler_deg, degrees=True)
+
+
 class UnitSpec(_Model):
     """[[units]]: a VLC unit at its true position (m), with its PDs and LEDs."""
 
@@ -267,6 +316,11 @@ class UnitSpec(_Model):
     position: _Vec3
     pds: Annotated[list[PdSpec], Field(min_length=1)]
     leds: list[LedSpec] = []
+    orientation: OrientationSpec | None = None
+
+    def to_world(self, vectors: list[float]) -> list[float]:
+        """A body-frame offset or normal in the world frame (unchanged without an orientation)."""
+        return vectors if self.orientation is None else self.orientation.rotation().apply(vectors).tolist()
 
     def pd_ids(self) -> list[str]:
         """PD ids, "pd1", "pd2", ... (1-based) where the file gives none."""
@@ -299,12 +353,30 @@ class FaultSpec(_Model):
     restart_after_s: Annotated[float, Field(ge=0)] | None = None
 
 
+POSE_ESTIMATOR_NAMES = ("spo-dlt", "spo-gn", "spo-ipm", "spo-baseline", "pass", "pso", "sa", "grid", "newton",
+                        "trilateration")
+
+
+class LocateSpec(_Model):
+    """[locate]: single-receiver pose estimation from the anchors alone (``vlpnet locate``).
+
+    ``unit``: the receiver (default: the first unit with an orientation, else the first unit).
+    ``observe``: "links" measures the unit's ceiling links of the scenario (``hears`` or FOV);
+    "all" measures every anchor-PD pair, lit or not (seed 001 eq. 7).
+    """
+
+    unit: _Id | None = None
+    estimator: Literal[POSE_ESTIMATOR_NAMES] = "spo-ipm"
+    observe: Literal["links", "all"] = "links"
+
+
 class ScenarioSpec(_Model):
     """A whole scenario file, section by section."""
 
     scenario: ScenarioSection
     noise: _NoiseSpec = GaussianNoiseSpec(sigma_w=DEFAULT_SIGMA_W)
     algorithm: AlgorithmSpec = AlgorithmSpec()
+    locate: LocateSpec = LocateSpec()
     anchors: Annotated[list[AnchorSpec], Field(min_length=1)]
     units: Annotated[list[UnitSpec], Field(min_length=1)]
     comms: CommsSpec = CommsSpec()
@@ -318,16 +390,18 @@ _MODELS: dict[tuple[str, ...], type[_Model]] = {
     (): ScenarioSpec,
     ("scenario",): ScenarioSection,
     ("algorithm",): AlgorithmSpec,
+    ("locate",): LocateSpec,
     **{("noise", tag): cls for tag, cls in _NOISE_SPECS.items()},
     ("anchors",): AnchorSpec,
     ("units",): UnitSpec,
     ("units", "pds"): PdSpec,
     ("units", "leds"): LedSpec,
+    ("units", "orientation"): OrientationSpec,
     ("comms",): CommsSpec,
     ("faults",): FaultSpec,
 }
 _ARRAYS = {("anchors",), ("units",), ("units", "pds"), ("units", "leds"), ("faults",)}
-_SECTION_DEFAULTS = {"noise": {"model": "gaussian", "sigma_w": DEFAULT_SIGMA_W}, "algorithm": {}, "comms": {}}
+_SECTION_DEFAULTS = {"noise": {"model": "gaussian", "sigma_w": DEFAULT_SIGMA_W}, "algorithm": {}, "comms": {}, "locate": {}}
 
 
 # --- pydantic errors -> ScenarioError --------------------------------------------------------
@@ -440,15 +514,20 @@ def _emitters(spec: ScenarioSpec) -> list[_Emitter]:
     out = [_Emitter(a.id, -1, a.position, a.normal, a.power_w, a.lambertian_order, a.fov_deg) for a in spec.anchors]
     for j, u in enumerate(spec.units):
         out += [
-            _Emitter(f"{u.id}.{led.id}", j, led.offset, led.normal, led.power_w, led.lambertian_order, led.fov_deg)
+            _Emitter(f"{u.id}.{led.id}", j, u.to_world(led.offset), u.to_world(led.normal), led.power_w,
+                     led.lambertian_order, led.fov_deg)
             for led in u.leds
         ]
     return out
 
 
 def _pds(spec: ScenarioSpec) -> list[tuple[int, str, PdSpec]]:
-    """(unit index, PD id, PD) for every PD, units in order."""
-    return [(j, pid, pd) for j, u in enumerate(spec.units) for pid, pd in zip(u.pd_ids(), u.pds)]
+    """(unit index, PD id, PD) for every PD, units in order; offsets and normals in the world frame."""
+    return [
+        (j, pid, pd.model_copy(update={"offset": u.to_world(pd.offset), "normal": u.to_world(pd.normal)}))
+        for j, u in enumerate(spec.units)
+        for pid, pd in zip(u.pd_ids(), u.pds)
+    ]
 
 
 def _network(spec: ScenarioSpec, links: list[tuple[int, int]]) -> Network:
@@ -682,6 +761,8 @@ def _noise_model(spec: _Model) -> NoiseModel:
     if isinstance(spec, MismatchNoiseSpec):
         base = NOISE_MODELS[params.pop("base")](params.pop("sigma_w"))
         return MismatchNoise(base, **params)
+    if isinstance(spec, SnrNoiseSpec):
+        return SnrNoise(spec.snr_db, spec.reference_w)
     return NOISE_MODELS[spec.model](spec.sigma_w)
 
 
@@ -706,7 +787,7 @@ def _override_targets(raw: dict[str, Any], key: str, source: str) -> list[tuple[
 
     parts = key.split(".")
     head = parts[0]
-    if head in ("scenario", "noise", "algorithm", "comms"):
+    if head in ("scenario", "noise", "algorithm", "comms", "locate"):
         fields = {n for path, cls in _MODELS.items() if path[:1] == (head,) for n in cls.model_fields}
         if len(parts) != 2 or parts[1] not in fields:
             raise bad(f"[{head}] has no key {'.'.join(parts[1:])!r}")
