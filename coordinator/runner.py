@@ -11,8 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.algorithms.refine import RefineOptions
+from agents.csgp_ml import refine_csgp
 from agents.engine import EngineOptions, run_engine
 from agents.sets import build_sets
+from agents.unit_links import build_unit_links
 from anchors.estimators.base import EstimateResult
 from anchors.initialisation import closest_connected_led, strongest_led
 from anchors.mle import MultistartMLE
@@ -94,11 +97,25 @@ def _run_mle(p: Problem) -> EstimateResult:
     return mle.estimate(network, p.measurements, sigma, sc.heights, rng=mle_rng(p.seed), progress=done)
 
 
+def _run_csgp_ml(p: Problem) -> EstimateResult:
+    """CSGP, then the guarded distributed local-ML refinement of each unit (agents/csgp_ml.py)."""
+    sc = p.scenario
+    first = _run_projections("csgp")(p)
+    heights = sc.heights if sc.dimension == 2 else None
+    sigma = sc.noise_model().sigma_w(np.maximum(p.measurements, 0.0))  # from the data, not the truth
+    refine = RefineOptions(schedule=sc.algorithm.schedule)
+    links = build_unit_links(sc.network(), p.measurements, sigma, heights=heights, cooperative=p.cooperative,
+                             outgoing=refine.outgoing_links)
+    tick = (lambda r, running: p.progress(r, refine.max_rounds)) if p.progress else None
+    return refine_csgp(first, links, sc.room, refine, progress=tick)
+
+
 # name -> estimator; other modules add theirs (e.g. ESTIMATORS["csgp-ml"] = ...)
 ESTIMATORS: dict[str, Callable[[Problem], EstimateResult]] = {
     "csgp": _run_projections("csgp"),
     "ccgp": _run_projections("ccgp"),
     "mle": _run_mle,
+    "csgp-ml": _run_csgp_ml,
 }
 
 

@@ -145,7 +145,7 @@ _NoiseSpec = Annotated[
 class AlgorithmSpec(_Model):
     """[algorithm]: the estimator and its parameters (thesis values by default, spec §4-§5)."""
 
-    name: Literal["csgp", "ccgp", "mle"] = "csgp"
+    name: Literal["csgp", "ccgp", "mle", "csgp-ml"] = "csgp"
     cooperative: bool = True
     max_iterations: Annotated[int, Field(ge=1)] = 1000
     lambda0: _Positive = 1.0

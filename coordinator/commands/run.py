@@ -16,10 +16,10 @@ __all__ = ["register"]
 
 def register(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser("run", help="localise the units of a scenario (default: thesis Fig. 5.2)",
-                         description="Run CSGP, CCGP or the multistart MLE on a scenario; writes "
+                         description="Run CSGP, CCGP, csgp-ml or the multistart MLE on a scenario; writes "
                                      "summary.json, trace.csv and run.rrd to --out.")
     add_scenario_args(run)
-    run.add_argument("--algorithm", choices=("csgp", "ccgp", "mle"), help="default: the scenario's")
+    run.add_argument("--algorithm", choices=("csgp", "ccgp", "mle", "csgp-ml"), help="default: the scenario's")
     run.add_argument("--no-coop", action="store_true", help="use the ceiling links only")
     run.add_argument("--engine", choices=("local",), default="local", help="execution engine")
     run.add_argument("--trials", type=int, default=1, help="Monte Carlo trials (default 1)")

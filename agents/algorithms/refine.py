@@ -1,0 +1,162 @@
+"""Guarded local maximum-likelihood refinement of each unit's own position (the "-ml" of csgp-ml).
+
+One round of unit j, from its current estimate z and its anchor point mu (its CSGP estimate),
+with the neighbours' latest broadcast positions and covariances held fixed:
+
+    C~_j(x) = C_j(x) + (x - mu)^T Pi (x - mu),  Pi = I / prior_m^2          (eq. 5.9 terms of unit j + prior)
+    H = F_j + Pi,  F_j = sum_f s_f^-2 grad_f grad_f^T                          (eq. 5.12, unit j's block)
+    delta = H^-1 (sum_f s_f^-2 r_f grad_f - Pi (z - mu))                       (Gauss-Newton on C~_j)
+    z <- z + t delta,  t = 1, 1/2, ...: the first t that lowers C~_j and stays in the room
+
+``inner_iterations`` such steps make one round. The prior is the robustness of the projections
+carried into the likelihood [choice]: CSGP's estimate is trusted to about ``prior_m`` metres, so
+at low SNR (F_j small against Pi) the refinement barely moves it, and at high SNR (F_j >> Pi) it
+is the local MLE of unit j. ``prior_m = inf`` gives the plain local MLE.
+
+The guard (``agents.algorithms.refine_guard``) then accepts the round's result or puts the unit
+back on mu. The unit broadcasts its estimate and cov = H^-1 at it, which its neighbours use as
+Sigma_i (agents/unit_links.py). Everything is batched over (trials, rows): one code path serves a
+single agent (rows = [j], trials = 1) and the Monte Carlo driver (agents/refinement.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.algorithms.refine_guard import GuardOptions, guard
+from agents.unit_links import LinkValues, UnitLinks, link_values
+
+__all__ = ["RefineOptions", "RefineStep", "refine_step", "local_covariance", "penalised_cost", "prior_precision",
+           "nonlinearity"]
+
+
+@dataclass(frozen=True)
+class RefineOptions:
+    """Parameters of the refinement [choice, chosen on seed 1 and checked on seed 2; docs/csgp-ml.md]."""
+
+    prior_m: float = float("inf")  # m, how far the CSGP estimate is trusted (inf: plain local MLE)
+    outgoing_links: bool = True  # also use the links from the unit's LEDs, as its neighbours broadcast them
+    inner_iterations: int = 1  # Gauss-Newton steps per unit and round
+    relaxation: float = 1.5  # first step length tried (> 1 over-relaxes the block updates)
+    backtracks: int = 10  # step halvings before a Gauss-Newton step is given up
+    max_rounds: int = 150  # rounds over all units
+    delta: float = 1e-12  # m^2, stop when sum_j ||x_j^(r+1) - x_j^(r)||^2 < delta
+    schedule: str = "sequential"  # "sequential" (units in index order, latest estimates) | "synchronous"
+    neighbour_uncertainty: bool = False  # inflate cooperative links by the neighbours' covariances
+    guard: GuardOptions = GuardOptions()
+
+
+@dataclass(frozen=True, eq=False)
+class RefineStep:
+    """The result of one round of a set of units."""
+
+    x: np.ndarray  # (trials, rows, dim) guarded estimates
+    cov: np.ndarray  # (trials, rows, dim, dim) m^2, H^-1 at x (broadcast to the neighbours)
+    accepted: np.ndarray  # (trials, rows) bool: the guard kept the refinement
+
+
+def prior_precision(opts: RefineOptions) -> float:
+    """Pi's scalar, 1 / prior_m^2 in m^-2 (0 for the plain local MLE)."""
+    return 0.0 if np.isinf(opts.prior_m) else 1.0 / opts.prior_m**2
+
+
+def penalised_cost(values: LinkValues, z: np.ndarray, mu: np.ndarray, precision: float) -> np.ndarray:
+    """(trials, rows) C~_j = C_j + Pi ||z - mu||^2 (eq. 5.9 terms plus the CSGP prior)."""
+    return values.cost() + precision * np.sum((z - mu) ** 2, axis=-1)
+
+
+def local_covariance(values: LinkValues, precision: float) -> np.ndarray:
+    """(trials, rows, dim, dim) m^2, (F_j + Pi)^-1; pseudo-inverse where F_j + Pi is singular."""
+    h = values.information() + precision * np.eye(values.grad.shape[-1])
+    return np.linalg.pinv(h, hermitian=True)
+
+
+def _in_room(z: np.ndarray, room: np.ndarray) -> np.ndarray:
+    return np.all((z >= 0.0) & (z <= room), axis=-1)
+
+
+def _gauss_newton(
+    links: UnitLinks, rows, z, mu, positions, cov, room, opts: RefineOptions
+) -> np.ndarray:
+    """``inner_iterations`` backtracking Gauss-Newton steps on C~_j, batched over (trials, rows)."""
+    precision = prior_precision(opts)
+    eye = np.eye(z.shape[-1])
+    for _ in range(opts.inner_iterations):
+        v = link_values(links, rows, z, positions, cov)
+        cost = penalised_cost(v, z, mu, precision)
+        h = v.information() + precision * eye
+        h = h + 1e-12 * np.trace(h, axis1=-2, axis2=-1)[..., None, None] * eye  # keeps H invertible
+        rhs = np.einsum("trf,trf,trfi->tri", v.weight, v.residual, v.grad) - precision * (z - mu)
+        step = np.linalg.solve(h, rhs[..., None])[..., 0]  # Gauss-Newton on C~_j
+        step = np.where(np.isfinite(step), step, 0.0)
+        t = np.full(z.shape[:-1], opts.relaxation)
+        pending = np.any(step != 0.0, axis=-1)
+        new = z.copy()
+        for _ in range(opts.backtracks):
+            if not pending.any():
+                break
+            trial = z + t[..., None] * step
+            ok = _in_room(trial, room) & (penalised_cost(link_values(links, rows, trial, positions, cov),
+                                                          trial, mu, precision) < cost)
+            take = pending & ok
+            new[take] = trial[take]
+            pending &= ~ok
+            t = np.where(pending, 0.5 * t, t)
+        z = new
+    return z
+
+
+def nonlinearity(
+    links: UnitLinks, rows: np.ndarray, x: np.ndarray, positions: np.ndarray, cov: np.ndarray | None,
+    at_x: LinkValues, own_cov: np.ndarray, region_sigmas: float,
+) -> np.ndarray:
+    """(trials, rows) max over links and the 2 dim points x +- region_sigmas sqrt(lambda_k) v_k of
+    |alpha(x + delta) - alpha(x) - grad^T delta| / s_f: the linearisation error in noise stds.
+
+    own_cov : (trials, rows, dim, dim) m^2, the unit's H^-1 at x (principal axes lambda_k, v_k).
+    """
+    lam, vec = np.linalg.eigh(np.where(np.isfinite(own_cov), own_cov, 0.0))
+    alpha = links.p_hat[:, rows] - at_x.residual
+    worst = np.zeros(x.shape[:-1])
+    for k in range(x.shape[-1]):  # 2 dim evaluations, each batched over trials and rows
+        axis = region_sigmas * np.sqrt(np.maximum(lam[..., k], 0.0))[..., None] * vec[..., :, k]
+        for delta in (axis, -axis):
+            moved = links.p_hat[:, rows] - link_values(links, rows, x + delta, positions, cov).residual
+            linear = alpha + np.einsum("trfi,tri->trf", at_x.grad, delta)
+            miss = np.max(np.abs(moved - linear) * np.sqrt(at_x.weight), axis=-1)
+            worst = np.maximum(worst, np.where(np.isfinite(miss), miss, np.inf))
+    return worst
+
+
+def refine_step(
+    links: UnitLinks,
+    rows: np.ndarray,
+    z_rows: np.ndarray,
+    mu_rows: np.ndarray,
+    positions: np.ndarray,
+    cov: np.ndarray | None,
+    *,
+    room: np.ndarray,
+    opts: RefineOptions = RefineOptions(),
+) -> RefineStep:
+    """One guarded refinement round of units ``rows``.
+
+    z_rows, mu_rows : (trials, rows, dim) m, the current estimates and the CSGP anchors.
+    positions : (trials, units, 3) m, the latest broadcast positions of every unit.
+    cov : (trials, units, dim, dim) m^2 broadcast covariances, or None (neighbours known).
+    room : (dim,) m, the box [0, room] the estimates must stay in.
+    """
+    room = np.asarray(room, dtype=float)
+    precision = prior_precision(opts)
+    candidate = _gauss_newton(links, rows, z_rows, mu_rows, positions, cov, room, opts)
+    at_candidate = link_values(links, rows, candidate, positions, cov)
+    at_anchor = link_values(links, rows, mu_rows, positions, cov)
+    cov_candidate = local_covariance(at_candidate, precision)
+    curved = nonlinearity(links, rows, candidate, positions, cov, at_candidate, cov_candidate, opts.guard.region_sigmas)
+    accepted = guard(candidate, mu_rows, at_candidate, at_anchor, curved, room=room, precision=precision,
+                     opts=opts.guard)
+    x = np.where(accepted[..., None], candidate, mu_rows)
+    cov_new = np.where(accepted[..., None, None], cov_candidate, local_covariance(at_anchor, precision))
+    return RefineStep(x=x, cov=cov_new, accepted=accepted)

@@ -1,0 +1,110 @@
+"""The batched driver of the csgp-ml refinement: rounds of ``refine_step`` over all units.
+
+Schedules as in the engine (spec §4.5): ``sequential`` updates the units in index order, each
+with the latest estimates and covariances of the others (Gauss-Seidel, what the gossip agents
+do); ``synchronous`` updates every unit from the previous round's broadcasts (Jacobi). A trial
+stops when sum_j ||x_j^(r+1) - x_j^(r)||^2 < delta or after max_rounds; finished trials leave
+the batch, so the result equals a loop over single trials. Batched over trials with numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.algorithms.refine import RefineOptions, local_covariance, prior_precision, refine_step
+from agents.sets import with_heights
+from agents.unit_links import UnitLinks, link_values
+
+__all__ = ["Refinement", "run_refinement", "initial_covariances"]
+
+
+@dataclass(frozen=True, eq=False)
+class Refinement:
+    """What the refinement hands back, per trial (and unit)."""
+
+    x: np.ndarray  # (trials, units, dim) m
+    cov: np.ndarray  # (trials, units, dim, dim) m^2, each unit's H^-1 at its estimate
+    accepted: np.ndarray  # (trials, units) bool, the guard's verdict in the last round
+    rounds: np.ndarray  # (trials,) int
+    converged: np.ndarray  # (trials,) bool, stopped by the delta rule
+    residuals: np.ndarray  # (rounds_max,) eq. 5.103 average residual per round
+    history: list[np.ndarray] | None  # per round, (trials, units, dim), if recorded
+
+
+def _positions(links: UnitLinks, z: np.ndarray) -> np.ndarray:
+    """(trials, units, 3) m: the broadcast positions, known heights appended in 2-D."""
+    return with_heights(z, links.heights)
+
+
+def initial_covariances(links: UnitLinks, z: np.ndarray, opts: RefineOptions) -> np.ndarray:
+    """(trials, units, dim, dim) m^2, (F_j + Pi)^-1 of every unit at z with neighbours known."""
+    rows = np.arange(z.shape[1])
+    values = link_values(links, rows, z, _positions(links, z), None)
+    return local_covariance(values, prior_precision(opts))
+
+
+def _round(links: UnitLinks, z, mu, cov, room, opts: RefineOptions):
+    """One round of every unit in the chosen schedule."""
+    n_units = z.shape[1]
+    use_cov = cov if opts.neighbour_uncertainty else None
+    if opts.schedule == "synchronous":
+        rows = np.arange(n_units)
+        r = refine_step(links, rows, z, mu, _positions(links, z), use_cov, room=room, opts=opts)
+        return r.x, r.cov, r.accepted
+    z, cov = z.copy(), cov.copy()
+    accepted = np.zeros(z.shape[:2], bool)
+    for j in range(n_units):  # Gauss-Seidel: unit j sees the units before it at round r+1
+        rows = np.array([j])
+        use_cov = cov if opts.neighbour_uncertainty else None
+        r = refine_step(links, rows, z[:, rows], mu[:, rows], _positions(links, z), use_cov, room=room, opts=opts)
+        z[:, rows], cov[:, rows], accepted[:, rows] = r.x, r.cov, r.accepted
+    return z, cov, accepted
+
+
+def run_refinement(
+    links: UnitLinks,
+    mu: np.ndarray,
+    room: np.ndarray,
+    opts: RefineOptions = RefineOptions(),
+    *,
+    record_history: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> Refinement:
+    """Refine the anchors mu (trials, units, dim) (the CSGP estimates) until every trial stops.
+
+    room : (dim,) m box. progress(round, trials_still_running) after each round.
+    """
+    if opts.schedule not in ("sequential", "synchronous"):
+        raise ValueError(f"schedule must be 'sequential' or 'synchronous', got {opts.schedule!r}")
+    mu = np.asarray(mu, dtype=float)
+    trials, n_units, dim = mu.shape
+    room = np.asarray(room, dtype=float)[:dim]
+    z = mu.copy()
+    cov = initial_covariances(links, z, opts)
+    accepted = np.zeros((trials, n_units), bool)
+    rounds = np.zeros(trials, np.int64)
+    converged = np.zeros(trials, bool)
+    residuals = np.zeros(opts.max_rounds)
+    history = [z.copy()] if record_history else None
+    running = np.arange(trials)
+    for n in range(opts.max_rounds):
+        if running.size == 0:
+            break
+        sub = links if running.size == trials else links.take_trials(running)
+        z_new, cov_new, acc = _round(sub, z[running], mu[running], cov[running], room, opts)
+        moved = np.sum((z_new - z[running]) ** 2, axis=(1, 2))
+        residuals[n] = np.sum(np.sqrt(moved)) / (trials * n_units)  # eq. 5.103
+        z[running], cov[running], accepted[running] = z_new, cov_new, acc
+        rounds[running] += 1
+        stop = moved < opts.delta
+        converged[running[stop]] = True
+        running = running[~stop]
+        if history is not None:
+            history.append(z.copy())
+        if progress is not None:
+            progress(n + 1, running.size)
+    return Refinement(x=z, cov=cov, accepted=accepted, rounds=rounds, converged=converged,
+                      residuals=residuals[: int(rounds.max(initial=0))], history=history)
