@@ -76,7 +76,7 @@ class LinkValues:
     """The model at a point: predictions, sensitivities, weights and in-view flags per link."""
 
     residual: np.ndarray  # (trials, rows, funcs) W, P^ - alpha (0 on padding)
-    grad: np.ndarray  # (trials, rows, funcs, dim) W/m, d alpha / d x_j (0 on padding)
+    grad: np.ndarray | None  # (trials, rows, funcs, dim) W/m, d alpha / d x_j (0 on padding)
     weight: np.ndarray  # (trials, rows, funcs) W^-2, 1 / s_f^2 (0 on padding)
     in_view: np.ndarray  # (trials, rows, funcs) bool, True on padding
 
@@ -145,13 +145,15 @@ def build_unit_links(
 
 
 def link_values(
-    links: UnitLinks, rows: np.ndarray, z_rows: np.ndarray, positions: np.ndarray, cov: np.ndarray | None = None
+    links: UnitLinks, rows: np.ndarray, z_rows: np.ndarray, positions: np.ndarray, cov: np.ndarray | None = None,
+    *, with_grad: bool = True,
 ) -> LinkValues:
     """The model of unit ``rows``' links with the units at z_rows (trials, rows, dim).
 
     positions : (trials, units, 3) m, the latest (broadcast) positions of every unit; only the
     other ends of cooperative links are read. cov : (trials, units, dim, dim) m^2 covariances
-    of those estimates, or None for known neighbours.
+    of those estimates, or None for known neighbours. with_grad=False skips the gradient (grad
+    is None) where only residuals and weights are needed and the neighbours are known.
     """
     heights = None if links.heights is None else links.heights[rows][None, :]
     x = with_heights(z_rows, heights)  # (trials, rows, 3)
@@ -164,8 +166,10 @@ def link_values(
     params = (links.n_t[rows], links.n_r[rows], links.order[rows], links.power_w[rows], links.area_m2[rows])
     valid = links.valid[rows]
     alpha = los_gain(d, *params)  # eqs. 5.5-5.6
-    grad_d = los_gain_gradient(d, *params)[..., : links.dim]  # eqs. 5.104-5.105
-    grad = np.where(valid[..., None], sign[..., None] * grad_d, 0.0)  # d alpha / d x_j
+    grad = None
+    if with_grad or cov is not None:
+        grad_d = los_gain_gradient(d, *params)[..., : links.dim]  # eqs. 5.104-5.105
+        grad = np.where(valid[..., None], sign[..., None] * grad_d, 0.0)  # d alpha / d x_j
     var = links.sigma_w[:, rows] ** 2
     if cov is not None:
         sigma_other = cov[:, np.where(coop, other, 0)]  # (trials, rows, funcs, dim, dim)

@@ -98,8 +98,8 @@ def _gauss_newton(
             if not pending.any():
                 break
             trial = z + t[..., None] * step
-            ok = _in_room(trial, room) & (penalised_cost(link_values(links, rows, trial, positions, cov),
-                                                          trial, mu, precision) < cost)
+            at_trial = link_values(links, rows, trial, positions, cov, with_grad=False)
+            ok = _in_room(trial, room) & (penalised_cost(at_trial, trial, mu, precision) < cost)
             take = pending & ok
             new[take] = trial[take]
             pending &= ~ok
@@ -118,16 +118,18 @@ def nonlinearity(
     own_cov : (trials, rows, dim, dim) m^2, the unit's H^-1 at x (principal axes lambda_k, v_k).
     """
     lam, vec = np.linalg.eigh(np.where(np.isfinite(own_cov), own_cov, 0.0))
+    axes = region_sigmas * np.sqrt(np.maximum(lam, 0.0))[..., None, :] * vec  # columns: the principal axes
+    deltas = np.concatenate([np.moveaxis(axes, -1, 0), -np.moveaxis(axes, -1, 0)])  # (2 dim, trials, rows, dim)
+    n, trials = deltas.shape[0], x.shape[0]
+    tiled = links.take_trials(np.tile(np.arange(trials), n))  # all 2 dim points in one batched evaluation
+    stack = lambda a: None if a is None else np.concatenate([a] * n)  # noqa: E731
+    moved = link_values(tiled, rows, stack(x) + deltas.reshape(n * trials, *x.shape[1:]), stack(positions),
+                        stack(cov), with_grad=False)
     alpha = links.p_hat[:, rows] - at_x.residual
-    worst = np.zeros(x.shape[:-1])
-    for k in range(x.shape[-1]):  # 2 dim evaluations, each batched over trials and rows
-        axis = region_sigmas * np.sqrt(np.maximum(lam[..., k], 0.0))[..., None] * vec[..., :, k]
-        for delta in (axis, -axis):
-            moved = links.p_hat[:, rows] - link_values(links, rows, x + delta, positions, cov).residual
-            linear = alpha + np.einsum("trfi,tri->trf", at_x.grad, delta)
-            miss = np.max(np.abs(moved - linear) * np.sqrt(at_x.weight), axis=-1)
-            worst = np.maximum(worst, np.where(np.isfinite(miss), miss, np.inf))
-    return worst
+    linear = alpha + np.einsum("trfi,ntri->ntrf", at_x.grad, deltas)
+    actual = links.p_hat[:, rows] - moved.residual.reshape(n, trials, *alpha.shape[1:])
+    miss = np.max(np.abs(actual - linear) * np.sqrt(at_x.weight), axis=(0, -1))
+    return np.where(np.isfinite(miss), miss, np.inf)
 
 
 def refine_step(
