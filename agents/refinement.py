@@ -46,20 +46,21 @@ def initial_covariances(links: UnitLinks, z: np.ndarray, opts: RefineOptions) ->
     return local_covariance(values, prior_precision(opts))
 
 
-def _round(links: UnitLinks, z, mu, cov, room, opts: RefineOptions):
+def _round(links: UnitLinks, z, mu, cov, room, opts: RefineOptions, explore: bool):
     """One round of every unit in the chosen schedule."""
     n_units = z.shape[1]
     use_cov = cov if opts.neighbour_uncertainty else None
     if opts.schedule == "synchronous":
         rows = np.arange(n_units)
-        r = refine_step(links, rows, z, mu, _positions(links, z), use_cov, room=room, opts=opts)
+        r = refine_step(links, rows, z, mu, _positions(links, z), use_cov, room=room, opts=opts, explore=explore)
         return r.x, r.cov, r.accepted
     z, cov = z.copy(), cov.copy()
     accepted = np.zeros(z.shape[:2], bool)
     for j in range(n_units):  # Gauss-Seidel: unit j sees the units before it at round r+1
         rows = np.array([j])
         use_cov = cov if opts.neighbour_uncertainty else None
-        r = refine_step(links, rows, z[:, rows], mu[:, rows], _positions(links, z), use_cov, room=room, opts=opts)
+        r = refine_step(links, rows, z[:, rows], mu[:, rows], _positions(links, z), use_cov, room=room, opts=opts,
+                        explore=explore)
         z[:, rows], cov[:, rows], accepted[:, rows] = r.x, r.cov, r.accepted
     return z, cov, accepted
 
@@ -94,7 +95,7 @@ def run_refinement(
         if running.size == 0:
             break
         sub = links if running.size == trials else links.take_trials(running)
-        z_new, cov_new, acc = _round(sub, z[running], mu[running], cov[running], room, opts)
+        z_new, cov_new, acc = _round(sub, z[running], mu[running], cov[running], room, opts, explore=n == 0)
         moved = np.sum((z_new - z[running]) ** 2, axis=(1, 2))
         residuals[n] = np.sum(np.sqrt(moved)) / (trials * n_units)  # eq. 5.103
         z[running], cov[running], accepted[running] = z_new, cov_new, acc

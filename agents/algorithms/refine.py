@@ -1,22 +1,27 @@
 """Guarded local maximum-likelihood refinement of each unit's own position (the "-ml" of csgp-ml).
 
-One round of unit j, from its current estimate z and its anchor point mu (its CSGP estimate),
-with the neighbours' latest broadcast positions and covariances held fixed:
+One round of unit j, from its current estimate z and its anchor mu (its CSGP estimate), with the
+other units' latest broadcast positions held fixed (block-coordinate descent on eq. 5.9):
 
-    C~_j(x) = C_j(x) + (x - mu)^T Pi (x - mu),  Pi = I / prior_m^2          (eq. 5.9 terms of unit j + prior)
-    H = F_j + Pi,  F_j = sum_f s_f^-2 grad_f grad_f^T                          (eq. 5.12, unit j's block)
-    delta = H^-1 (sum_f s_f^-2 r_f grad_f - Pi (z - mu))                       (Gauss-Newton on C~_j)
-    z <- z + t delta,  t = 1, 1/2, ...: the first t that lowers C~_j and stays in the room
+    C~_j(x) = C_j(x) + (x - mu)^T Pi (x - mu),  Pi = I / prior_m^2       (unit j's terms of eq. 5.9 [+ prior])
+    H = F_j + Pi,  F_j = sum_f s_f^-2 grad_f grad_f^T                      (eq. 5.12, unit j's block)
+    delta = H^-1 (sum_f s_f^-2 r_f grad_f - Pi (z - mu))                   (Gauss-Newton on C~_j)
+    z <- z + t delta,  t = relaxation, relaxation/2, ...: the first t that lowers C~_j in the room
 
-``inner_iterations`` such steps make one round. The prior is the robustness of the projections
-carried into the likelihood [choice]: CSGP's estimate is trusted to about ``prior_m`` metres, so
-at low SNR (F_j small against Pi) the refinement barely moves it, and at high SNR (F_j >> Pi) it
-is the local MLE of unit j. ``prior_m = inf`` gives the plain local MLE.
+C_j and its terms are in agents/unit_links.py: with ``outgoing_links`` the unit also uses the
+links from its own LED into its neighbours' PDs, whose RSS the neighbours broadcast; then every
+link of eq. 5.9 is used by both of its ends and the rounds descend the joint eq. 5.9 cost, so
+their fixed point is a stationary point of the cooperative MLE. Without it, each unit uses only
+its own measurements; its fixed point is not the MLE and, at 1 W, stays 1.3x above the
+cooperative CRLB (docs/csgp-ml.md). relaxation > 1 over-relaxes the block updates (SOR): the
+strong cooperative links couple the units, and plain Gauss-Seidel rounds converge slowly.
 
-The guard (``agents.algorithms.refine_guard``) then accepts the round's result or puts the unit
-back on mu. The unit broadcasts its estimate and cov = H^-1 at it, which its neighbours use as
-Sigma_i (agents/unit_links.py). Everything is batched over (trials, rows): one code path serves a
-single agent (rows = [j], trials = 1) and the Monte Carlo driver (agents/refinement.py).
+In the first round a unit may first jump to the best point of a grid over the room
+(agents/algorithms/grid_start.py) where that beats its CSGP estimate. The guard
+(agents/algorithms/refine_guard.py) then accepts the round's result or puts the unit back on mu.
+The unit broadcasts its estimate and cov = H^-1 at it. ``prior_m`` (default inf: none) keeps a
+Gaussian prior around the CSGP estimate. Everything is batched over (trials, rows): one code path
+serves one agent (rows = [j], trials = 1) and the Monte Carlo driver (agents/refinement.py).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.algorithms.grid_start import grid_start
 from agents.algorithms.refine_guard import GuardOptions, guard
 from agents.unit_links import LinkValues, UnitLinks, link_values
 
@@ -44,6 +50,7 @@ class RefineOptions:
     max_rounds: int = 150  # rounds over all units
     delta: float = 1e-12  # m^2, stop when sum_j ||x_j^(r+1) - x_j^(r)||^2 < delta
     schedule: str = "sequential"  # "sequential" (units in index order, latest estimates) | "synchronous"
+    grid_step_m: float | None = 0.25  # first round: start from the best point of a grid of this pitch (None: off)
     neighbour_uncertainty: bool = False  # inflate cooperative links by the neighbours' covariances
     guard: GuardOptions = GuardOptions()
 
@@ -142,6 +149,7 @@ def refine_step(
     *,
     room: np.ndarray,
     opts: RefineOptions = RefineOptions(),
+    explore: bool = False,
 ) -> RefineStep:
     """One guarded refinement round of units ``rows``.
 
@@ -149,9 +157,12 @@ def refine_step(
     positions : (trials, units, 3) m, the latest broadcast positions of every unit.
     cov : (trials, units, dim, dim) m^2 broadcast covariances, or None (neighbours known).
     room : (dim,) m, the box [0, room] the estimates must stay in.
+    explore : first round: jump to the best grid point first where it beats z (grid_start.py).
     """
     room = np.asarray(room, dtype=float)
     precision = prior_precision(opts)
+    if explore and opts.grid_step_m is not None:
+        z_rows = grid_start(links, rows, z_rows, positions, cov, room=room, step_m=opts.grid_step_m)
     candidate = _gauss_newton(links, rows, z_rows, mu_rows, positions, cov, room, opts)
     at_candidate = link_values(links, rows, candidate, positions, cov)
     at_anchor = link_values(links, rows, mu_rows, positions, cov)

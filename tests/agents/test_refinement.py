@@ -26,13 +26,13 @@ def test_per_unit_step_matches_the_batched_driver_sequential(at_power, uncertain
     opts = RefineOptions(max_rounds=3, delta=0.0, neighbour_uncertainty=uncertainty)
     batched = run_refinement(links, mu, ROOM, opts)
     z, cov = mu.copy(), initial_covariances(links, mu, opts)
-    for _ in range(3):  # what the agents do: unit j steps with its neighbours' latest broadcasts
+    for n in range(3):  # what the agents do: unit j steps with its neighbours' latest broadcasts
         for j in range(2):
             for t in range(mu.shape[0]):  # one agent, one trial at a time
                 one = links.take_trials(np.array([t]))
                 r = refine_step(one, np.array([j]), z[[t]][:, [j]], mu[[t]][:, [j]],
                                 with_heights(z[[t]], links.heights), cov[[t]] if uncertainty else None,
-                                room=ROOM, opts=opts)
+                                room=ROOM, opts=opts, explore=n == 0)
                 z[t, j], cov[t, j] = r.x[0, 0], r.cov[0, 0]
     assert_allclose(batched.x, z, rtol=0, atol=1e-12)
     assert_allclose(batched.cov, cov, rtol=1e-9, atol=0)
@@ -43,10 +43,10 @@ def test_per_unit_step_matches_the_batched_driver_synchronous(at_power):
     opts = RefineOptions(max_rounds=2, delta=0.0, schedule="synchronous")
     batched = run_refinement(links, mu, ROOM, opts)
     z = mu.copy()
-    for _ in range(2):
+    for n in range(2):
         before = with_heights(z, links.heights)  # every unit reads the previous round's broadcasts
         z = np.concatenate([refine_step(links, np.array([j]), z[:, [j]], mu[:, [j]], before, None,
-                                        room=ROOM, opts=opts).x for j in range(2)], axis=1)
+                                        room=ROOM, opts=opts, explore=n == 0).x for j in range(2)], axis=1)
     assert_allclose(batched.x, z, rtol=0, atol=1e-12)
 
 
