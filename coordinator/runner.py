@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -100,13 +100,16 @@ def _run_mle(p: Problem) -> EstimateResult:
 def _run_csgp_ml(p: Problem) -> EstimateResult:
     """CSGP, then the guarded distributed local-ML refinement of each unit (agents/csgp_ml.py)."""
     sc = p.scenario
-    first = _run_projections("csgp")(p)
+    refine = RefineOptions(schedule=sc.algorithm.schedule)
+    n_max = sc.algorithm.max_iterations
+    total = n_max + refine.max_rounds  # one progress scale over both stages
+    stage1 = replace(p, progress=(lambda n, _: p.progress(n, total)) if p.progress else None)
+    first = _run_projections("csgp")(stage1)
     heights = sc.heights if sc.dimension == 2 else None
     sigma = sc.noise_model().sigma_w(np.maximum(p.measurements, 0.0))  # from the data, not the truth
-    refine = RefineOptions(schedule=sc.algorithm.schedule)
     links = build_unit_links(sc.network(), p.measurements, sigma, heights=heights, cooperative=p.cooperative,
                              outgoing=refine.outgoing_links)
-    tick = (lambda r, running: p.progress(r, refine.max_rounds)) if p.progress else None
+    tick = (lambda r, _: p.progress(n_max + r, total)) if p.progress else None
     return refine_csgp(first, links, sc.room, refine, progress=tick)
 
 
