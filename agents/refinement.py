@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.algorithms.refine import RefineOptions, local_covariance, prior_precision, refine_step
+from agents.algorithms.refine import RefineOptions, local_covariance, refine_step
 from agents.sets import with_heights
 from agents.unit_links import UnitLinks, link_values
 
@@ -26,7 +26,7 @@ class Refinement:
     """What the refinement hands back, per trial (and unit)."""
 
     x: np.ndarray  # (trials, units, dim) m
-    cov: np.ndarray  # (trials, units, dim, dim) m^2, each unit's H^-1 at its estimate
+    cov: np.ndarray  # (trials, units, dim, dim) m^2, each unit's F_j^-1 at its estimate
     accepted: np.ndarray  # (trials, units) bool, the guard's verdict in the last round
     rounds: np.ndarray  # (trials,) int
     converged: np.ndarray  # (trials,) bool, stopped by the delta rule
@@ -40,10 +40,10 @@ def _positions(links: UnitLinks, z: np.ndarray) -> np.ndarray:
 
 
 def initial_covariances(links: UnitLinks, z: np.ndarray, opts: RefineOptions) -> np.ndarray:
-    """(trials, units, dim, dim) m^2, (F_j + Pi)^-1 of every unit at z with neighbours known."""
+    """(trials, units, dim, dim) m^2, F_j^-1 of every unit at z with neighbours known."""
     rows = np.arange(z.shape[1])
     values = link_values(links, rows, z, _positions(links, z), None)
-    return local_covariance(values, prior_precision(opts))
+    return local_covariance(values)
 
 
 def _round(links: UnitLinks, z, mu, cov, room, opts: RefineOptions, explore: bool):

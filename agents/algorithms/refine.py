@@ -3,10 +3,10 @@
 One round of unit j, from its current estimate z and its anchor mu (its CSGP estimate), with the
 other units' latest broadcast positions held fixed (block-coordinate descent on eq. 5.9):
 
-    C~_j(x) = C_j(x) + (x - mu)^T Pi (x - mu),  Pi = I / prior_m^2       (unit j's terms of eq. 5.9 [+ prior])
-    H = F_j + Pi,  F_j = sum_f s_f^-2 grad_f grad_f^T                      (eq. 5.12, unit j's block)
-    delta = H^-1 (sum_f s_f^-2 r_f grad_f - Pi (z - mu))                   (Gauss-Newton on C~_j)
-    z <- z + t delta,  t = relaxation, relaxation/2, ...: the first t that lowers C~_j in the room
+    C_j(x) = sum_f s_f^-2 (P^_f - alpha_f(x))^2                        (unit j's terms of eq. 5.9)
+    F_j = sum_f s_f^-2 grad_f grad_f^T                                  (eq. 5.12, unit j's block)
+    delta = F_j^-1 sum_f s_f^-2 r_f grad_f                              (Gauss-Newton on C_j)
+    z <- z + t delta,  t = relaxation, relaxation/2, ...: the first t that lowers C_j in the room
 
 C_j and its terms are in agents/unit_links.py: with ``outgoing_links`` the unit also uses the
 links from its own LED into its neighbours' PDs, whose RSS the neighbours broadcast; then every
@@ -19,14 +19,14 @@ strong cooperative links couple the units, and plain Gauss-Seidel rounds converg
 In the first round a unit may first jump to the best point of a grid over the room
 (agents/algorithms/grid_start.py) where that beats its CSGP estimate. The guard
 (agents/algorithms/refine_guard.py) then accepts the round's result or puts the unit back on mu.
-The unit broadcasts its estimate and cov = H^-1 at it. ``prior_m`` (default inf: none) keeps a
-Gaussian prior around the CSGP estimate. Everything is batched over (trials, rows): one code path
+The unit broadcasts its estimate and cov = F_j^-1 at it. Everything is batched over (trials, rows): one code path
 serves one agent (rows = [j], trials = 1) and the Monte Carlo driver (agents/refinement.py).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -34,22 +34,20 @@ from agents.algorithms.grid_start import grid_start
 from agents.algorithms.refine_guard import GuardOptions, guard
 from agents.unit_links import LinkValues, UnitLinks, link_values
 
-__all__ = ["RefineOptions", "RefineStep", "refine_step", "local_covariance", "penalised_cost", "prior_precision",
-           "nonlinearity"]
+__all__ = ["RefineOptions", "RefineStep", "refine_step", "local_covariance", "nonlinearity"]
 
 
 @dataclass(frozen=True)
 class RefineOptions:
     """Parameters of the refinement [choice, chosen on seed 1 and checked on seed 2; docs/csgp-ml.md]."""
 
-    prior_m: float = float("inf")  # m, how far the CSGP estimate is trusted (inf: plain local MLE)
     outgoing_links: bool = True  # also use the links from the unit's LEDs, as its neighbours broadcast them
     inner_iterations: int = 1  # Gauss-Newton steps per unit and round
     relaxation: float = 1.5  # first step length tried (> 1 over-relaxes the block updates)
     backtracks: int = 10  # step halvings before a Gauss-Newton step is given up
     max_rounds: int = 150  # rounds over all units
     delta: float = 1e-12  # m^2, stop when sum_j ||x_j^(r+1) - x_j^(r)||^2 < delta
-    schedule: str = "sequential"  # "sequential" (units in index order, latest estimates) | "synchronous"
+    schedule: Literal["sequential", "synchronous"] = "sequential"  # as in the engine (spec §4.5)
     grid_step_m: float | None = 0.25  # first round: start from the best point of a grid of this pitch (None: off)
     neighbour_uncertainty: bool = False  # inflate cooperative links by the neighbours' covariances
     guard: GuardOptions = GuardOptions()
@@ -60,43 +58,30 @@ class RefineStep:
     """The result of one round of a set of units."""
 
     x: np.ndarray  # (trials, rows, dim) guarded estimates
-    cov: np.ndarray  # (trials, rows, dim, dim) m^2, H^-1 at x (broadcast to the neighbours)
+    cov: np.ndarray  # (trials, rows, dim, dim) m^2, F_j^-1 at x (broadcast to the neighbours)
     accepted: np.ndarray  # (trials, rows) bool: the guard kept the refinement
 
 
-def prior_precision(opts: RefineOptions) -> float:
-    """Pi's scalar, 1 / prior_m^2 in m^-2 (0 for the plain local MLE)."""
-    return 0.0 if np.isinf(opts.prior_m) else 1.0 / opts.prior_m**2
-
-
-def penalised_cost(values: LinkValues, z: np.ndarray, mu: np.ndarray, precision: float) -> np.ndarray:
-    """(trials, rows) C~_j = C_j + Pi ||z - mu||^2 (eq. 5.9 terms plus the CSGP prior)."""
-    return values.cost() + precision * np.sum((z - mu) ** 2, axis=-1)
-
-
-def local_covariance(values: LinkValues, precision: float) -> np.ndarray:
-    """(trials, rows, dim, dim) m^2, (F_j + Pi)^-1; pseudo-inverse where F_j + Pi is singular."""
-    h = values.information() + precision * np.eye(values.grad.shape[-1])
-    return np.linalg.pinv(h, hermitian=True)
+def local_covariance(values: LinkValues) -> np.ndarray:
+    """(trials, rows, dim, dim) m^2, F_j^-1 (the unit's CRLB-like covariance, eq. 5.11 form);
+    the pseudo-inverse where F_j is singular."""
+    return np.linalg.pinv(values.information(), hermitian=True)
 
 
 def _in_room(z: np.ndarray, room: np.ndarray) -> np.ndarray:
     return np.all((z >= 0.0) & (z <= room), axis=-1)
 
 
-def _gauss_newton(
-    links: UnitLinks, rows, z, mu, positions, cov, room, opts: RefineOptions
-) -> np.ndarray:
-    """``inner_iterations`` backtracking Gauss-Newton steps on C~_j, batched over (trials, rows)."""
-    precision = prior_precision(opts)
+def _gauss_newton(links: UnitLinks, rows, z, positions, cov, room, opts: RefineOptions) -> np.ndarray:
+    """``inner_iterations`` backtracking Gauss-Newton steps on C_j, batched over (trials, rows)."""
     eye = np.eye(z.shape[-1])
     for _ in range(opts.inner_iterations):
         v = link_values(links, rows, z, positions, cov)
-        cost = penalised_cost(v, z, mu, precision)
-        h = v.information() + precision * eye
-        h = h + 1e-12 * np.trace(h, axis1=-2, axis2=-1)[..., None, None] * eye  # keeps H invertible
-        rhs = np.einsum("trf,trf,trfi->tri", v.weight, v.residual, v.grad) - precision * (z - mu)
-        step = np.linalg.solve(h, rhs[..., None])[..., 0]  # Gauss-Newton on C~_j
+        cost = v.cost()
+        h = v.information()
+        h = h + 1e-12 * np.trace(h, axis1=-2, axis2=-1)[..., None, None] * eye  # keeps F_j invertible
+        rhs = np.einsum("trf,trf,trfi->tri", v.weight, v.residual, v.grad)
+        step = np.linalg.solve(h, rhs[..., None])[..., 0]  # Gauss-Newton on C_j
         step = np.where(np.isfinite(step), step, 0.0)
         t = np.full(z.shape[:-1], opts.relaxation)
         pending = np.any(step != 0.0, axis=-1)
@@ -106,7 +91,7 @@ def _gauss_newton(
                 break
             trial = z + t[..., None] * step
             at_trial = link_values(links, rows, trial, positions, cov, with_grad=False)
-            ok = _in_room(trial, room) & (penalised_cost(at_trial, trial, mu, precision) < cost)
+            ok = _in_room(trial, room) & (at_trial.cost() < cost)
             take = pending & ok
             new[take] = trial[take]
             pending &= ~ok
@@ -122,7 +107,7 @@ def nonlinearity(
     """(trials, rows) max over links and the 2 dim points x +- region_sigmas sqrt(lambda_k) v_k of
     |alpha(x + delta) - alpha(x) - grad^T delta| / s_f: the linearisation error in noise stds.
 
-    own_cov : (trials, rows, dim, dim) m^2, the unit's H^-1 at x (principal axes lambda_k, v_k).
+    own_cov : (trials, rows, dim, dim) m^2, the unit's F_j^-1 at x (principal axes lambda_k, v_k).
     """
     lam, vec = np.linalg.eigh(np.where(np.isfinite(own_cov), own_cov, 0.0))
     axes = region_sigmas * np.sqrt(np.maximum(lam, 0.0))[..., None, :] * vec  # columns: the principal axes
@@ -160,16 +145,14 @@ def refine_step(
     explore : first round: jump to the best grid point first where it beats z (grid_start.py).
     """
     room = np.asarray(room, dtype=float)
-    precision = prior_precision(opts)
     if explore and opts.grid_step_m is not None:
         z_rows = grid_start(links, rows, z_rows, positions, cov, room=room, step_m=opts.grid_step_m)
-    candidate = _gauss_newton(links, rows, z_rows, mu_rows, positions, cov, room, opts)
+    candidate = _gauss_newton(links, rows, z_rows, positions, cov, room, opts)
     at_candidate = link_values(links, rows, candidate, positions, cov)
     at_anchor = link_values(links, rows, mu_rows, positions, cov)
-    cov_candidate = local_covariance(at_candidate, precision)
+    cov_candidate = local_covariance(at_candidate)
     curved = nonlinearity(links, rows, candidate, positions, cov, at_candidate, cov_candidate, opts.guard.region_sigmas)
-    accepted = guard(candidate, mu_rows, at_candidate, at_anchor, curved, room=room, precision=precision,
-                     opts=opts.guard)
+    accepted = guard(candidate, mu_rows, at_candidate, at_anchor, curved, room=room, opts=opts.guard)
     x = np.where(accepted[..., None], candidate, mu_rows)
-    cov_new = np.where(accepted[..., None, None], cov_candidate, local_covariance(at_anchor, precision))
+    cov_new = np.where(accepted[..., None, None], cov_candidate, local_covariance(at_anchor))
     return RefineStep(x=x, cov=cov_new, accepted=accepted)

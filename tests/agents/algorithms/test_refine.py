@@ -2,9 +2,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from agents.algorithms.refine import (
-    RefineOptions, _gauss_newton, local_covariance, nonlinearity, penalised_cost, prior_precision, refine_step,
-)
+from agents.algorithms.refine import RefineOptions, _gauss_newton, local_covariance, nonlinearity, refine_step
 from agents.csgp_ml import refine_csgp
 from agents.engine import EngineOptions, run_engine
 from agents.sets import build_sets, with_heights
@@ -39,19 +37,19 @@ def test_csgp_ml_noiseless_returns_truth(thesis, cooperative):
     assert np.all(out.extras["accepted"])
 
 
-def test_gauss_newton_never_increases_the_penalised_cost(at_power):
+def test_gauss_newton_never_increases_the_cost(at_power):
     scenario = at_power(0.1)
     _, links = _noisy_links(scenario, trials=40)
     rng = np.random.default_rng(7)
     mu = scenario.truth[None, :, :2] + rng.normal(0, 1.0, (40, 2, 2))
     z = np.clip(mu + rng.normal(0, 0.5, mu.shape), 0.0, 10.0)
     positions = with_heights(z, scenario.heights)
-    opts = RefineOptions(prior_m=2.0)
+    opts = RefineOptions(inner_iterations=3)
     rows = np.array([0])
-    before = penalised_cost(link_values(links, rows, z[:, rows], positions), z[:, rows], mu[:, rows], 0.25)
-    new = _gauss_newton(links, rows, z[:, rows], mu[:, rows], positions, None, np.array([10.0, 10.0]), opts)
-    after = penalised_cost(link_values(links, rows, new, positions), new, mu[:, rows], 0.25)
-    assert np.all(after <= before)
+    before = link_values(links, rows, z[:, rows], positions).cost()
+    new = _gauss_newton(links, rows, z[:, rows], positions, None, np.array([10.0, 10.0]), opts)
+    after = link_values(links, rows, new, positions).cost()
+    assert np.all(after <= before) and np.any(after < before)
     assert np.all((new >= 0) & (new <= 10))
 
 
@@ -61,15 +59,10 @@ def test_nonlinearity_grows_quadratically_with_the_region(thesis):
     positions = with_heights(z, thesis.heights)
     rows = np.arange(2)
     v = link_values(links, rows, z, positions)
-    cov = local_covariance(v, 0.0)
+    cov = local_covariance(v)
     wide = nonlinearity(links, rows, z, positions, None, v, cov, 2.0)
     narrow = nonlinearity(links, rows, z, positions, None, v, cov, 1.0)
     assert_allclose(narrow, wide / 4.0, rtol=0.15)  # second-order remainder of the linearisation
-
-
-def test_prior_precision_is_zero_for_the_plain_mle():
-    assert prior_precision(RefineOptions()) == 0.0
-    assert prior_precision(RefineOptions(prior_m=2.0)) == 0.25
 
 
 def test_refine_step_keeps_the_anchor_where_the_guard_refuses(at_power):

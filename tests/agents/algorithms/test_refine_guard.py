@@ -22,9 +22,9 @@ def _verdict(scenario, x, mu, *, keep=None, cooperative=True):
     rows = np.arange(2)
     positions = scenario.truth[None]
     at_x, at_mu = link_values(links, rows, x, positions), link_values(links, rows, mu, positions)
-    curved = nonlinearity(links, rows, x, positions, None, at_x, local_covariance(at_x, 0.0), 2.0)
-    tests = guard_tests(x, mu, at_x, at_mu, curved, room=ROOM, precision=0.0)
-    return tests, guard(x, mu, at_x, at_mu, curved, room=ROOM, precision=0.0)
+    curved = nonlinearity(links, rows, x, positions, None, at_x, local_covariance(at_x), 2.0)
+    tests = guard_tests(x, mu, at_x, at_mu, curved, room=ROOM)
+    return tests, guard(x, mu, at_x, at_mu, curved, room=ROOM)
 
 
 def test_guard_accepts_a_refinement_onto_the_truth(thesis):
