@@ -4,6 +4,7 @@ from numpy.testing import assert_allclose
 
 from agents.unit_links import build_unit_links, link_values
 from channel.links import link_gains
+from channel.measurements import draw_measurements
 
 SIGMA_W = 1.336e-8
 
@@ -79,3 +80,23 @@ def test_link_values_flags_links_out_of_view(thesis):
     z = np.array([[[8.0, 6.0], [6.0, 6.0]]])  # V1 beyond V2: V2's LED faces away from V1's PD 2
     v = link_values(links, np.arange(2), z, np.concatenate([z, thesis.heights[None, :, None]], -1))
     assert not np.all(v.in_view[0, 0])
+
+
+def test_cost_gradient_matches_finite_differences(at_power):
+    """The Gauss-Newton right-hand side sum_f w_f r_f grad_f is -1/2 grad C_j (eq. 5.9, unit j's terms)."""
+    scenario = at_power(0.3)
+    network = scenario.network()
+    meas = draw_measurements(network, scenario.truth, scenario.noise_model(), seed=4, trials=3)
+    links = build_unit_links(network, meas, np.full(network.n_links, SIGMA_W), heights=scenario.heights)
+    z = scenario.truth[None, :, :2] + np.random.default_rng(2).normal(0, 0.3, (3, 2, 2))
+    positions = np.concatenate([z, scenario.heights[None, :, None].repeat(3, 0)], axis=-1)
+    rows = np.arange(2)
+    v = link_values(links, rows, z, positions)
+    rhs = np.einsum("trf,trf,trfi->tri", v.weight, v.residual, v.grad)
+    h = 1e-6
+    for k in range(2):
+        step = np.zeros(2)
+        step[k] = h
+        fd = (link_values(links, rows, z + step, positions).cost()
+              - link_values(links, rows, z - step, positions).cost()) / (2 * h)
+        assert_allclose(-0.5 * fd, rhs[..., k], rtol=1e-5)
