@@ -14,7 +14,9 @@ link of eq. 5.9 is used by both of its ends and the rounds descend the joint eq.
 their fixed point is a stationary point of the cooperative MLE. Without it, each unit uses only
 its own measurements; its fixed point is not the MLE and, at 1 W, stays 1.3x above the
 cooperative CRLB (docs/csgp-ml.md). relaxation > 1 over-relaxes the block updates (SOR): the
-strong cooperative links couple the units, and plain Gauss-Seidel rounds converge slowly.
+strong cooperative links couple the units, and plain Gauss-Seidel rounds converge slowly. The
+synchronous (Jacobi) schedule is damped instead (jacobi_damping < 1): with coupling this strong,
+the Jacobi iteration matrix has eigenvalues near -1, and any over-relaxation diverges.
 
 In the first round a unit may first jump to the best point of a grid over the room
 (agents/algorithms/grid_start.py) where that beats its CSGP estimate. The guard
@@ -43,7 +45,8 @@ class RefineOptions:
 
     outgoing_links: bool = True  # also use the links from the unit's LEDs, as its neighbours broadcast them
     inner_iterations: int = 1  # Gauss-Newton steps per unit and round
-    relaxation: float = 1.5  # first step length tried (> 1 over-relaxes the block updates)
+    relaxation: float = 1.5  # sequential: first step length tried (> 1 over-relaxes the block updates)
+    jacobi_damping: float = 0.7  # synchronous: first step length tried (over-relaxed Jacobi diverges here)
     backtracks: int = 10  # step halvings before a Gauss-Newton step is given up
     max_rounds: int = 150  # rounds over all units
     delta: float = 1e-12  # m^2, stop when sum_j ||x_j^(r+1) - x_j^(r)||^2 < delta
@@ -83,7 +86,7 @@ def _gauss_newton(links: UnitLinks, rows, z, positions, cov, room, opts: RefineO
         rhs = np.einsum("trf,trf,trfi->tri", v.weight, v.residual, v.grad)
         step = np.linalg.solve(h, rhs[..., None])[..., 0]  # Gauss-Newton on C_j
         step = np.where(np.isfinite(step), step, 0.0)
-        t = np.full(z.shape[:-1], opts.relaxation)
+        t = np.full(z.shape[:-1], opts.relaxation if opts.schedule == "sequential" else opts.jacobi_damping)
         pending = np.any(step != 0.0, axis=-1)
         new = z.copy()
         for _ in range(opts.backtracks):
