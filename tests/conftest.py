@@ -16,3 +16,21 @@ def rng() -> np.random.Generator:
 def repo_root() -> Path:
     """The repository root (the directory holding pyproject.toml)."""
     return Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def thesis(repo_root):
+    """The default scenario (thesis Fig. 5.2 network, P_c = P_v = 1 W, Gaussian sigma 1.336e-8 W)."""
+    from coordinator.scenario import load_scenario
+
+    return load_scenario(repo_root / "scenarios" / "keskin2018.toml")
+
+
+@pytest.fixture
+def at_power(thesis):
+    """Builder at_power(power_w, noise="gaussian"): the thesis scenario at that ceiling power."""
+
+    def make(power_w: float, noise: str = "gaussian"):
+        return thesis.with_overrides({"anchors.*.power_w": power_w, "noise.model": noise})
+
+    return make
