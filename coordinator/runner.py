@@ -7,12 +7,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from agents.algorithms.refine import RefineOptions
+from agents.csgp_ml import refine_csgp
 from agents.engine import EngineOptions, run_engine
 from agents.sets import build_sets
+from agents.unit_links import build_unit_links
 from anchors.estimators.base import EstimateResult
 from anchors.initialisation import POSE_INITIALISERS, closest_connected_led, strongest_led
 from anchors.mle import MultistartMLE
@@ -94,11 +97,28 @@ def _run_mle(p: Problem) -> EstimateResult:
     return mle.estimate(network, p.measurements, sigma, sc.heights, rng=mle_rng(p.seed), progress=done)
 
 
+def _run_csgp_ml(p: Problem) -> EstimateResult:
+    """CSGP, then the guarded distributed local-ML refinement of each unit (agents/csgp_ml.py)."""
+    sc = p.scenario
+    refine = RefineOptions(schedule=sc.algorithm.schedule)
+    n_max = sc.algorithm.max_iterations
+    total = n_max + refine.max_rounds  # one progress scale over both stages
+    stage1 = replace(p, progress=(lambda n, _: p.progress(n, total)) if p.progress else None)
+    first = _run_projections("csgp")(stage1)
+    heights = sc.heights if sc.dimension == 2 else None
+    sigma = sc.noise_model().sigma_w(np.maximum(p.measurements, 0.0))  # from the data, not the truth
+    links = build_unit_links(sc.network(), p.measurements, sigma, heights=heights, cooperative=p.cooperative,
+                             outgoing=refine.outgoing_links)
+    tick = (lambda r, _: p.progress(n_max + r, total)) if p.progress else None
+    return refine_csgp(first, links, sc.room, refine, progress=tick)
+
+
 # name -> estimator; other modules add theirs (e.g. ESTIMATORS["csgp-ml"] = ...)
 ESTIMATORS: dict[str, Callable[[Problem], EstimateResult]] = {
     "csgp": _run_projections("csgp"),
     "ccgp": _run_projections("ccgp"),
     "mle": _run_mle,
+    "csgp-ml": _run_csgp_ml,
 }
 
 

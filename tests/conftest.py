@@ -34,3 +34,21 @@ def zhou_setup():
     from coordinator.scenario import load_scenario
 
     return pose_setup(load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "zhou2018.toml"))
+
+
+@pytest.fixture
+def thesis(repo_root):
+    """The default scenario (thesis Fig. 5.2 network, P_c = P_v = 1 W, Gaussian sigma 1.336e-8 W)."""
+    from coordinator.scenario import load_scenario
+
+    return load_scenario(repo_root / "scenarios" / "keskin2018.toml")
+
+
+@pytest.fixture
+def at_power(thesis):
+    """Builder at_power(power_w, noise="gaussian"): the thesis scenario at that ceiling power."""
+
+    def make(power_w: float, noise: str = "gaussian"):
+        return thesis.with_overrides({"anchors.*.power_w": power_w, "noise.model": noise})
+
+    return make
