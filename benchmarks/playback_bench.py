@@ -1,12 +1,13 @@
-"""Playback speed (issue 6): epochs per second and real-time factor of the local engine.
+"""Playback speed (issue 6): epochs per second and real-time factor of the local and Zenoh engines.
 
 The shipped highway scenario (50 vehicles, 60 s at 10 Hz) played in the cooperative mode only,
 as ``vlpnet play`` would with one engine; ``--epochs`` shortens it. Prints figures, asserts
 nothing. Real-time factor = simulated seconds / wall seconds (> 1: faster than real time); the
 CPU-time variant divides by this process's CPU time, which is what "one core" means on a
-machine shared with other jobs.
+machine shared with other jobs. The Zenoh engine (one asyncio agent and Zenoh session per
+vehicle, all in this process) runs the same playback; the suite plays it over fewer epochs.
 
-    python -m benchmarks.playback_bench [--epochs N] [--both-modes]
+    python -m benchmarks.playback_bench [--epochs N] [--both-modes] [--engine local|zenoh]
 """
 
 from __future__ import annotations
@@ -22,23 +23,30 @@ from coordinator.playback_scenario import load_playback_scenario
 __all__ = ["run", "suite", "main"]
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "highway.toml"
+ZENOH_EPOCHS = 100  # the suite's Zenoh playback: the first 10 s (a full 60 s takes minutes there)
 
 
 def run(args: argparse.Namespace | None = None) -> dict:
     """Play the highway scenario once and return the speed figures."""
     epochs = getattr(args, "epochs", None)
     both = bool(getattr(args, "both_modes", False))
+    engine = getattr(args, "engine", None) or "local"
     scenario = load_playback_scenario(getattr(args, "scenario", None) or SCENARIO)
     tr = scenario.trajectories()
     if epochs:
         tr = tr.take_epochs(epochs)
-    pb = Playback(scenario, tr, modes=(True, False) if both else (True,))
+    factory = {}
+    if engine == "zenoh":
+        from coordinator.playback_zenoh import zenoh_engine
+
+        factory = {"engine_factory": zenoh_engine, "engine_name": "zenoh"}
+    pb = Playback(scenario, tr, modes=(True, False) if both else (True,), **factory)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     pb.run()
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     simulated = float(tr.times_s[-1] - tr.times_s[0])
     return {
-        "suite": "playback", "scenario": scenario.name, "vehicles": len(tr.vehicle_ids), "epochs": pb.epochs_done,
+        "suite": "playback", "engine": engine, "scenario": scenario.name, "vehicles": len(tr.vehicle_ids), "epochs": pb.epochs_done,
         "modes": len(pb.modes), "simulated_s": simulated, "wall_s": wall, "cpu_s": cpu,
         "epochs_per_s": pb.epochs_done / wall, "realtime_factor": simulated / wall,
         "realtime_factor_cpu": simulated / cpu if cpu > 0 else None,
@@ -48,21 +56,27 @@ def run(args: argparse.Namespace | None = None) -> dict:
 def suite(console, *, trials=None, quick: bool = False) -> dict:
     """The ``vlpnet bench`` entry (benchmarks/__init__.py contract): figures as ``playback_*`` keys.
 
-    ``trials`` does not apply to a playback; ``quick`` plays the first 50 epochs.
+    ``trials`` does not apply to a playback; ``quick`` plays the first 50 epochs (local) and 20
+    (zenoh). The local engine's figures keep their ``playback_*`` keys; the Zenoh engine's are
+    ``playback_zenoh_*``.
     """
     from rich.table import Table
 
-    figures = run(argparse.Namespace(epochs=50 if quick else None, both_modes=False, scenario=None))
-    table = Table(title=f"playback: {figures['scenario']}, {figures['vehicles']} vehicles, "
-                        f"{figures['epochs']} epochs, cooperative")
-    for col in ("simulated (s)", "wall (s)", "CPU (s)", "epochs/s", "real-time factor (wall)", "(CPU)"):
+    runs = {"local": run(argparse.Namespace(epochs=50 if quick else None, engine="local")),
+            "zenoh": run(argparse.Namespace(epochs=20 if quick else ZENOH_EPOCHS, engine="zenoh"))}
+    local = runs["local"]
+    table = Table(title=f"playback: {local['scenario']}, {local['vehicles']} vehicles, cooperative")
+    for col in ("engine", "epochs", "simulated (s)", "wall (s)", "CPU (s)", "epochs/s", "real-time factor (wall)",
+                "(CPU)"):
         table.add_column(col, justify="right")
-    cpu_rtf = figures["realtime_factor_cpu"]
-    table.add_row(f"{figures['simulated_s']:.1f}", f"{figures['wall_s']:.1f}", f"{figures['cpu_s']:.1f}",
-                  f"{figures['epochs_per_s']:.1f}", f"{figures['realtime_factor']:.2f}",
-                  "-" if cpu_rtf is None else f"{cpu_rtf:.2f}")
+    for name, f in runs.items():
+        cpu_rtf = f["realtime_factor_cpu"]
+        table.add_row(name, str(f["epochs"]), f"{f['simulated_s']:.1f}", f"{f['wall_s']:.1f}", f"{f['cpu_s']:.1f}",
+                      f"{f['epochs_per_s']:.1f}", f"{f['realtime_factor']:.2f}", "-" if cpu_rtf is None else f"{cpu_rtf:.2f}")
     console.print(table)
-    return {f"playback_{k}": v for k, v in figures.items() if k != "suite"}
+    out = {f"playback_{k}": v for k, v in local.items() if k not in ("suite", "engine")}
+    out.update({f"playback_zenoh_{k}": v for k, v in runs["zenoh"].items() if k not in ("suite", "engine", "scenario")})
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -70,6 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--epochs", type=int, help="play only the first N epochs (default: all 601)")
     p.add_argument("--both-modes", action="store_true", help="cooperative and non-cooperative, as vlpnet play does")
     p.add_argument("--scenario", help="playback scenario (default: scenarios/highway.toml)")
+    p.add_argument("--engine", choices=("local", "zenoh"), default="local",
+                   help="local: batched in this process; zenoh: one asyncio agent per vehicle over Zenoh")
     print(json.dumps(run(p.parse_args(argv)), indent=2))
     return 0
 

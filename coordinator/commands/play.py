@@ -1,4 +1,4 @@
-"""`vlpnet play`: vehicular V2V/V2I playback over time (issue 6) on the local engine."""
+"""`vlpnet play`: vehicular V2V/V2I playback over time (issue 6) on the local or the Zenoh engine."""
 
 from __future__ import annotations
 
@@ -25,7 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     play.add_argument("--fcd", metavar="FILE", help="SUMO FCD trace (.xml or .csv) replacing the scenario's "
                                                     "trajectories; vehicle ids come from the file")
     play.add_argument("--engine", choices=("local", "zenoh"), default="local",
-                      help="execution engine (zenoh: once the distributed runtime is merged)")
+                      help="local: all vehicles batched in this process (default); zenoh: one asyncio agent per "
+                           "vehicle, each with its own Zenoh session on loopback")
     play.add_argument("--no-coop", action="store_true",
                       help="non-cooperative only (V2I links); default: both modes, cooperative first")
     play.add_argument("--seed", type=int, help="root seed of the measurement and odometry streams "
@@ -43,8 +44,6 @@ def _cmd_play(args: argparse.Namespace, console: Console) -> int:
     from coordinator.playback_recording import write_playback_recording
     from coordinator.playback_scenario import load_playback_scenario
 
-    if args.engine == "zenoh":
-        raise BadInput("--engine zenoh: the Zenoh runtime (issue 3) is not on this branch yet; use --engine local")
     if args.seed is not None and args.seed < 0:
         raise BadInput(f"--seed must be >= 0, got {args.seed}")
     if args.epochs is not None and args.epochs < 1:
@@ -54,7 +53,13 @@ def _cmd_play(args: argparse.Namespace, console: Console) -> int:
     if args.epochs is not None:
         trajectories = trajectories.take_epochs(args.epochs)
     modes = (False,) if args.no_coop or not scenario.spec.tracking.cooperative else (True, False)
-    pb = Playback(scenario, trajectories, modes=modes, seed=args.seed)
+    if args.engine == "zenoh":
+        from coordinator.playback_zenoh import zenoh_engine
+
+        pb = Playback(scenario, trajectories, modes=modes, seed=args.seed, engine_factory=zenoh_engine,
+                      engine_name="zenoh")
+    else:
+        pb = Playback(scenario, trajectories, modes=modes, seed=args.seed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     show = not args.quiet and console.is_terminal
@@ -68,7 +73,7 @@ def _cmd_play(args: argparse.Namespace, console: Console) -> int:
         interrupted = True
     finally:  # always write what there is
         wall = time.perf_counter() - t0
-        summary = write_playback_summary(pb, out / "summary.json", wall_s=wall, fcd=args.fcd)
+        summary = write_playback_summary(pb, out / "summary.json", wall_s=wall, fcd=args.fcd, engine=args.engine)
         write_playback_trace(pb, out / "trace.csv")
         write_playback_figures(pb, out)
         if not args.no_recording:

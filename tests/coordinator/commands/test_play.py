@@ -89,7 +89,6 @@ def test_play_fcd_replaces_trajectories(small, tmp_path, repo_root):
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--engine", "zenoh"], "Zenoh runtime"),
         (["--epochs", "0"], "--epochs must be >= 1"),
         (["--fcd", "missing.xml"], "missing.xml: line 0: no such file"),
     ],
@@ -122,3 +121,18 @@ def test_play_interrupted_writes_partial_output(small, tmp_path, monkeypatch):
     assert not s["complete"] and s["epochs"] == 5
     assert {int(r["epoch"]) for r in _rows(out / "trace.csv")} == set(range(5))
     assert (out / "play.rrd").exists() and (out / "errors.png").exists()
+
+
+def test_play_engine_zenoh_writes_the_local_engines_trace(small, tmp_path):
+    for engine in ("local", "zenoh"):
+        assert main(["play", str(small), "--engine", engine, "--epochs", "6", "--no-recording", "--quiet",
+                     "--out", str(tmp_path / engine)]) == 0
+    summary = json.loads((tmp_path / "zenoh" / "summary.json").read_text())
+    assert summary["engine"] == "zenoh" and summary["complete"]
+    rows = {e: list(csv.DictReader(open(tmp_path / e / "trace.csv"))) for e in ("local", "zenoh")}
+    assert len(rows["zenoh"]) == len(rows["local"]) > 0
+    for a, b in zip(rows["local"], rows["zenoh"]):
+        assert (a["vehicle"], a["epoch"], a["fix"]) == (b["vehicle"], b["epoch"], b["fix"])
+        for col in ("est_x_m", "est_y_m"):
+            if a[col]:
+                assert abs(float(a[col]) - float(b[col])) <= 2e-6  # the CSV prints 6 decimals

@@ -1,0 +1,215 @@
+"""One vehicle's tracking agent on a ``Bus`` (issue 6): the Zenoh side of ``agents.playback_engine``.
+
+The agent lives while its vehicle is on the road: it subscribes to its own epoch inputs
+(``play/<vehicle>``) and to the iterates of the other vehicles (``track/*``), then declares its
+liveliness token ``alive/agent/<vehicle>`` (the coordinator waits for it before the first input).
+Per epoch it does exactly what ``LocalPlaybackEngine`` does for its row:
+
+1. predict from its previous estimate with its own odometry (``agents.odometry.dead_reckon``);
+2. without an estimate, start under the street/traffic light it receives best
+   (``anchors.initialisation.strongest_led``), and take the larger first-fix budget;
+3. publish x^(0) (nil without an estimate), learn from its neighbours' x^(0) which of them have
+   an estimate (links from the others are left out, as in the local engine), then run its
+   bounded CSGP iterations (``csgp_step``, Alg. 5) on its own links. Synchronous schedule: x^(n+1)
+   is computed once every neighbour's x^(n) is in (the round barrier); a neighbour whose budget
+   is spent ("final") stays at its last iterate.
+
+It subscribes to a vehicle's iterates when it first hears that vehicle. While it waits, and once
+it is done with an epoch, it re-sends its latest iterate with the epoch's history every
+``RESEND_S``: a message lost under load, or sent before a new neighbour's subscription reached the
+router, costs time, never a different result. Inputs of an epoch already played are ignored.
+
+The task ends when it is cancelled (the vehicle left); the caller closes the bus.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import Callable
+
+import numpy as np
+
+from agents.algorithms.csgp import csgp_step
+from agents.bus import Bus
+from agents.odometry import dead_reckon
+from agents.playback_engine import TrackerOptions
+from agents.playback_wire import PlayKeys, decode_play, decode_track, encode_track, vehicle_name
+from agents.sets import build_sets
+from agents.wire import Keys, WireError
+from anchors.initialisation import strongest_led
+from channel.network import Network
+
+__all__ = ["PlaybackAgent", "local_link_network"]
+
+WAIT_TIMEOUT_S = 60.0  # a neighbour silent this long is a failure of the run, not a hang
+RESEND_S = 0.1  # re-send period of the latest iterate (with the epoch's history) when nothing new went out
+
+
+def local_link_network(e: dict) -> tuple[Network, np.ndarray]:
+    """The links of one epoch input as a ``Network`` of this vehicle (local unit 0) and the
+    vehicles it hears (local 1.., by global index); returns it and their global indices."""
+    tx = e["tx"]
+    neighbours = np.unique(tx[tx >= 0])
+    local_tx = np.where(tx >= 0, np.searchsorted(neighbours, tx) + 1, -1)
+    n = len(tx)
+    pd, em = e["pd"], e["em"]
+    net = Network(
+        unit_ids=tuple(["self"] + [vehicle_name(int(i)) for i in neighbours]),
+        emitter_ids=tuple(f"e{k}" for k in range(n)), emitter_unit=local_tx,
+        emitter_offset=em[:, 0:3], emitter_normal=em[:, 3:6], emitter_power_w=em[:, 6], emitter_order=em[:, 7],
+        pd_unit=np.zeros(n, np.intp), pd_offset=pd[:, 0:3], pd_normal=pd[:, 3:6], pd_area_m2=pd[:, 6],
+        link_pd=np.arange(n), link_emitter=np.arange(n),
+    )
+    return net, neighbours
+
+
+class PlaybackAgent:
+    """``await PlaybackAgent(bus, run_id, index, n_vehicles, options).run()`` until cancelled."""
+
+    def __init__(self, bus: Bus, run_id: str, index: int, n_vehicles: int, options: TrackerOptions) -> None:
+        self.bus, self.options, self.index, self.n_vehicles = bus, options, index, n_vehicles
+        self.keys = Keys(run_id)
+        self.play_keys = PlayKeys(self.keys.root)
+        self.unit = vehicle_name(index)
+        self.estimate: np.ndarray | None = None
+        self.counters = {"sent": 0, "received": 0, "invalid": 0}
+        self._inputs: asyncio.Queue[dict] = asyncio.Queue()
+        self._iterates: dict[tuple[int, int], dict[int, np.ndarray | None]] = {}  # (epoch, vehicle) -> iter -> x
+        self._final: dict[tuple[int, int], int] = {}  # (epoch, vehicle) -> its last iteration
+        self._changed = asyncio.Event()
+        self._subscribed: set[int] = set()
+        self._played = -1  # the last epoch played
+        self._history: list[np.ndarray | None] = []  # this epoch's iterates so far
+        self._final_now = False
+        self._sent_since_tick = False
+
+    # --- receiving -----------------------------------------------------------------------------
+    def _on_play(self, key: str, payload: bytes) -> None:
+        try:
+            self._inputs.put_nowait(decode_play(payload, unit=self.unit, n_vehicles=self.n_vehicles))
+        except WireError:
+            self.counters["invalid"] += 1
+
+    def _on_track(self, key: str, payload: bytes) -> None:
+        sender = Keys.last_chunk(key)
+        if sender == self.unit:
+            return
+        self.counters["received"] += 1
+        try:
+            m = decode_track(payload, sender=sender)
+            vehicle = int(sender[1:])
+        except (WireError, ValueError):
+            self.counters["invalid"] += 1
+            return
+        slot = (m["epoch"], vehicle)
+        its = self._iterates.setdefault(slot, {})
+        if m["history"] is not None:
+            its.update(enumerate(m["history"]))
+        its[m["iter"]] = m["x"]
+        if m["final"]:
+            self._final[slot] = m["iter"]
+        self._changed.set()
+
+    def _iterate(self, epoch: int, vehicle: int, n: int) -> tuple[bool, np.ndarray | None]:
+        """(available, x) of x_vehicle^(n) in ``epoch``; past its final iteration, its last iterate."""
+        its = self._iterates.get((epoch, vehicle), {})
+        if n in its:
+            return True, its[n]
+        last = self._final.get((epoch, vehicle))
+        if last is not None and last <= n:
+            return True, its[last]
+        return False, None
+
+    async def _until(self, ready: Callable[[], bool], what: str) -> None:
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + WAIT_TIMEOUT_S
+        while not ready():
+            self._changed.clear()
+            if loop.time() >= deadline:
+                raise TimeoutError(f"vehicle {self.unit}: no {what} after {WAIT_TIMEOUT_S:.0f} s")
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(deadline - loop.time()):
+                    await self._changed.wait()
+
+    def _publish(self, epoch: int, n: int, x: np.ndarray | None, final: bool) -> None:
+        if n == len(self._history):
+            self._history.append(None if x is None else x.copy())
+        self._final_now = final
+        self.bus.publish(self.play_keys.track(self.unit), encode_track(self.unit, epoch, n, x, final))
+        self.counters["sent"] += 1
+        self._sent_since_tick = True
+
+    async def _resender(self) -> None:
+        """Every RESEND_S without a new iterate: the latest one again, with the epoch's history."""
+        while True:
+            await asyncio.sleep(RESEND_S)
+            if self._history and not self._sent_since_tick:
+                n = len(self._history) - 1
+                self.bus.publish(self.play_keys.track(self.unit), encode_track(
+                    self.unit, self._played, n, self._history[-1], self._final_now, self._history))
+                self.counters["sent"] += 1
+            self._sent_since_tick = False
+
+    # --- the run -------------------------------------------------------------------------------
+    async def run(self) -> None:
+        """Subscribe, show liveliness, then track epoch after epoch (until cancelled)."""
+        self.bus.subscribe(self.play_keys.play(self.unit), self._on_play)
+        self.bus.declare_token(self.keys.alive("agent", self.unit))
+        resender = asyncio.get_running_loop().create_task(self._resender())
+        try:
+            while True:
+                e = await self._inputs.get()
+                if e["epoch"] <= self._played:  # a re-sent input
+                    continue
+                for slot in [s for s in self._iterates if s[0] < e["epoch"]]:  # older epochs are done
+                    self._iterates.pop(slot)
+                    self._final.pop(slot, None)
+                self._played, self._history = e["epoch"], []
+                await self._epoch(e)
+        finally:
+            resender.cancel()
+
+    async def _epoch(self, e: dict) -> None:
+        opts, k = self.options, e["epoch"]
+        net, neighbours = local_link_network(e)
+        for i in set(neighbours.tolist()) - self._subscribed:  # kept: a neighbour is likely heard again
+            self._subscribed.add(i)
+            self.bus.subscribe(self.play_keys.track(vehicle_name(i)), self._on_track)
+        rss, tx = e["rss"][None, :], e["tx"]
+        new = False
+        if self.estimate is not None:  # 1. prediction
+            self.estimate = dead_reckon(self.estimate, np.float64(e["speed"]), np.float64(e["heading"]), e["dt"])
+        elif np.any(tx < 0):  # 2. first fix under the strongest anchor
+            self.estimate, new = strongest_led(net, rss, dim=2, room=np.zeros(3))[0, 0], True
+        self._publish(k, 0, self.estimate, final=self.estimate is None)
+        if self.estimate is None:
+            return
+        keep, known = tx < 0, []
+        if opts.cooperative and len(neighbours):  # 3. neighbours without an estimate are left out
+            await self._until(lambda: all(self._iterate(k, int(i), 0)[0] for i in neighbours), "x^(0) of neighbours")
+            known = [int(i) for i in neighbours if self._iterate(k, int(i), 0)[1] is not None]
+            keep |= np.isin(tx, known)
+        if not keep.any():
+            self._publish(k, 0, self.estimate, final=True)
+            return
+        sub = net.subset_links(keep)
+        sets = build_sets(sub, rss[:, keep], heights=np.zeros(net.n_units), cooperative=opts.cooperative,
+                          eps=opts.epsilon)
+        local = {i: 1 + int(np.searchsorted(neighbours, i)) for i in known}
+        z = np.zeros((1, net.n_units, 2))
+        z[0, 0] = self.estimate
+        lam = np.full((1, 1), opts.lambda0)
+        rows = np.array([0])
+        budget = opts.first_iterations if new else opts.iterations
+        for n in range(budget):
+            if known:  # the round barrier: every neighbour's x^(n)
+                await self._until(lambda: all(self._iterate(k, i, n)[0] for i in known), f"x^({n}) of neighbours")
+                for i in known:
+                    z[0, local[i]] = self._iterate(k, i, n)[1]
+            r = csgp_step(sets, rows, z[:, rows], sets.full_positions(z), lam, beta=opts.beta, xi=opts.xi)
+            ok = np.all(np.isfinite(r.x), axis=-1)
+            z[:, rows] = np.where(ok[..., None], r.x, z[:, rows])
+            lam = r.lam
+            self._publish(k, n + 1, z[0, 0], final=n + 1 == budget)
+        self.estimate = z[0, 0].copy()

@@ -1,0 +1,114 @@
+"""Wire messages of the vehicular playback over Zenoh (issue 6), next to ``agents.wire``.
+
+Keys (under ``vlpnet/<run>/``, vehicles named ``v<index>`` so that any trace id is a valid chunk):
+
+- ``play/<vehicle>`` (medium -> that vehicle only): one epoch's input ``{"v", "unit", "epoch", "dt",
+  "speed", "heading", "rss", "tx", "pd", "em"}``: its odometry, the RSS of the links into its PDs
+  and, per link, the hardware it knows (its own PD at its known heading: offset, normal, area;
+  the emitter: a street light's position or a neighbour's LED offset at that neighbour's heading,
+  normal, power, order; ``tx`` = -1 for an anchor, else the transmitting vehicle's index);
+- ``track/<vehicle>`` (agent -> neighbours and coordinator): ``{"v", "unit", "epoch", "iter", "x",
+  "final"}``, x = [x, y] or nil (no estimate yet); ``final`` marks the epoch's last iterate; a
+  re-sent message also carries ``history``, every iterate of the epoch so far (x^(0) .. x^(iter)),
+  so that a receiver that lost some, or subscribed late, finds the one it waits for.
+
+Decoders raise ``agents.wire.WireError`` for anything malformed (types, sizes, finite numbers,
+consistent lengths); receivers drop and count such messages.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from agents.wire import (
+    MAX_ITEMS, SCHEMA_VERSION, WireError, field_bool, field_float, field_int, field_list, field_str, field_vec,
+    pack, unpack,
+)
+
+__all__ = ["PlayKeys", "vehicle_name", "encode_play", "decode_play", "encode_track", "decode_track"]
+
+_PD_FIELDS, _EM_FIELDS = 7, 8  # offset(3) normal(3) area ; offset(3) normal(3) power order
+
+
+def vehicle_name(index: int) -> str:
+    """The wire id of vehicle ``index``."""
+    return f"v{index}"
+
+
+class PlayKeys:
+    """The playback's key expressions of one run."""
+
+    def __init__(self, root: str) -> None:
+        self.root = root
+
+    def play(self, unit: str = "*") -> str:
+        return f"{self.root}/play/{unit}"
+
+    def track(self, unit: str = "*") -> str:
+        return f"{self.root}/track/{unit}"
+
+
+def encode_play(unit: str, epoch: int, dt_s: float, speed_mps: float, heading_rad: float, rss: np.ndarray,
+                tx: np.ndarray, pd: np.ndarray, em: np.ndarray) -> bytes:
+    """One vehicle's epoch input; pd (links, 7), em (links, 8) as in the module docstring."""
+    return pack({"v": SCHEMA_VERSION, "unit": unit, "epoch": int(epoch), "dt": float(dt_s), "speed": float(speed_mps),
+                 "heading": float(heading_rad), "rss": np.asarray(rss, float).tolist(),
+                 "tx": [int(t) for t in tx], "pd": np.asarray(pd, float).ravel().tolist(),
+                 "em": np.asarray(em, float).ravel().tolist()})
+
+
+def decode_play(payload: object, *, unit: str, n_vehicles: int) -> dict[str, Any]:
+    """A validated epoch input for ``unit``; arrays as numpy (pd (links, 7), em (links, 8))."""
+    m = unpack(payload)
+    if field_str(m, "unit") != unit:
+        raise WireError(f"epoch input for {m.get('unit')!r}, not {unit!r}")
+    rss = np.array(field_vec(m, "rss", tuple(range(MAX_ITEMS // _EM_FIELDS))))
+    n = len(rss)
+    tx = field_list(m, "tx")
+    if len(tx) != n or any(isinstance(t, bool) or not isinstance(t, int) or not -1 <= t < n_vehicles for t in tx):
+        raise WireError(f"tx: expected {n} vehicle indices in [-1, {n_vehicles})")
+    pd = np.array(field_vec(m, "pd", _PD_FIELDS * n)).reshape(n, _PD_FIELDS)
+    em = np.array(field_vec(m, "em", _EM_FIELDS * n)).reshape(n, _EM_FIELDS)
+    if np.any(pd[:, 6] <= 0) or np.any(em[:, 6] <= 0) or np.any(em[:, 7] < 0):
+        raise WireError("pd area and emitter power must be > 0, the Lambertian order >= 0")
+    dt = field_float(m, "dt")
+    if dt < 0:
+        raise WireError(f"dt: expected >= 0, got {dt}")
+    return {"unit": unit, "epoch": field_int(m, "epoch"), "dt": dt, "speed": field_float(m, "speed"),
+            "heading": field_float(m, "heading"), "rss": rss, "tx": np.array(tx, dtype=np.intp).reshape(n),
+            "pd": pd, "em": em}
+
+
+def _xy(x: np.ndarray | None) -> list[float] | None:
+    return None if x is None else [float(c) for c in x]
+
+
+def encode_track(unit: str, epoch: int, iteration: int, x: np.ndarray | None, final: bool,
+                 history: list[np.ndarray | None] | None = None) -> bytes:
+    """An agent's iterate x^(iteration) of ``epoch`` (None: no estimate), optionally its history."""
+    m = {"v": SCHEMA_VERSION, "unit": unit, "epoch": int(epoch), "iter": int(iteration), "x": _xy(x),
+         "final": bool(final)}
+    if history is not None:
+        m["history"] = [_xy(h) for h in history]
+    return pack(m)
+
+
+def decode_track(payload: object, *, sender: str) -> dict[str, Any]:
+    """A validated iterate from ``sender`` (the last chunk of its key)."""
+    m = unpack(payload)
+    if field_str(m, "unit") != sender:
+        raise WireError(f"track from {sender!r} names {m.get('unit')!r}")
+    x = None if m.get("x") is None else np.array(field_vec(m, "x", 2))
+    n = field_int(m, "iter", hi=MAX_ITEMS - 1)
+    history = None
+    if "history" in m:
+        entries = field_list(m, "history")
+        if len(entries) != n + 1:
+            raise WireError(f"history: expected {n + 1} iterates, got {len(entries)}")
+        history = [None if h is None else np.array(field_vec({"h": h}, "h", 2)) for h in entries]
+        if (history[-1] is None) != (x is None) or (x is not None and not np.array_equal(history[-1], x)):
+            raise WireError("history: the last iterate is not x")
+    return {"unit": sender, "epoch": field_int(m, "epoch"), "iter": n, "x": x, "final": field_bool(m, "final"),
+            "history": history}

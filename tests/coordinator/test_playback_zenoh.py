@@ -1,0 +1,38 @@
+"""The Zenoh playback engine gives the local engine's trace (issue 6 acceptance)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coordinator.playback import Playback
+from coordinator.playback_scenario import load_playback_scenario
+from coordinator.playback_zenoh import zenoh_engine
+from coordinator.trajectories import highway
+
+HIGHWAY = Path(__file__).resolve().parents[2] / "scenarios" / "highway.toml"
+
+
+@pytest.fixture(scope="module")
+def short_highway():
+    """10 vehicles on 60 m over 3 s: they enter within the first second and leave after about 2.4 s."""
+    tr = highway(vehicles=10, lanes=3, lane_width_m=3.5, length_m=60, duration_s=3.0, rate_hz=10, speed_mps=25,
+                 speed_spread_mps=2, lane_change_rate_hz=0.05, entry_window_s=1.0, rng=np.random.default_rng(3))
+    return load_playback_scenario(HIGHWAY), tr
+
+
+def test_zenoh_engine_trace_equals_local_engine(short_highway):
+    scenario, tr = short_highway
+    local = Playback(scenario, tr, modes=(True, False))
+    local.run()
+    zen = Playback(scenario, tr, modes=(True, False), engine_factory=zenoh_engine, engine_name="zenoh")
+    zen.run()
+    assert zen.epochs_done == local.epochs_done == tr.n_epochs
+    assert (zen.started, zen.stopped) == (local.started, local.stopped)
+    assert local.started == 10 and local.stopped > 0  # vehicles entered and left during the trace
+    for a, b in zip(local.tracks, zen.tracks):
+        has = np.isfinite(a.estimate)
+        assert np.array_equal(has, np.isfinite(b.estimate))
+        assert has[..., 0].sum() > 100
+        assert np.max(np.abs(a.estimate[has] - b.estimate[has])) <= 1e-9
+        assert np.array_equal(a.iterations, b.iterations)
