@@ -8,7 +8,7 @@ VENV_STAMP := .venv/.synced-from-lock
 export UV_PYTHON_DOWNLOADS := never
 export UV_COMPILE_BYTECODE := 1
 
-.PHONY: demo test test-all bench lock clean
+.PHONY: demo test test-all bench lock clean sumo-trace
 
 demo: $(VENV_STAMP)  ## run the default scenario (thesis Fig. 5.2 network)
 	.venv/bin/vlpnet run
@@ -21,6 +21,15 @@ test-all: $(VENV_STAMP)  ## every test, slow statistical ones included
 
 bench: $(VENV_STAMP)
 	.venv/bin/vlpnet bench
+
+SUMO_DIR := scenarios/sumo
+SUMO_BIN := $(CURDIR)/.venv/bin
+sumo-trace: $(VENV_STAMP)  ## regenerate the SUMO network and FCD traces under scenarios/sumo (installs vlpnet[sumo])
+	$(UV) sync --frozen --extra sumo -p $(PYTHON)
+	cd $(SUMO_DIR) && $(SUMO_BIN)/netconvert --node-files highway.nod.xml --edge-files highway.edg.xml \
+		--output-file highway.net.xml --offset.disable-normalization true --no-turnarounds true
+	cd $(SUMO_DIR) && $(SUMO_BIN)/sumo -c highway.sumocfg --fcd-output highway.fcd.xml
+	cd $(SUMO_DIR) && $(SUMO_BIN)/sumo -c highway.sumocfg --fcd-output highway.fcd.csv
 
 lock: $(UV)  ## refresh uv.lock after editing pyproject.toml
 	$(UV) lock -p $(PYTHON)

@@ -12,8 +12,10 @@ with the vehicle length from its type in the scenario. XML is ``<fcd-export><tim
 <vehicle id= x= y= angle= type= speed= .../></timestep>...``; the CSV form is what SUMO's
 ``xml2csv.py`` (and ``--fcd-output file.csv``) writes: ``;``-separated columns ``timestep_time``,
 ``vehicle_id``, ``vehicle_x``, ``vehicle_y``, ``vehicle_angle``, ``vehicle_type``,
-``vehicle_speed`` (a row with an empty id is an empty timestep). sumolib is optional: the
-stdlib parsers below follow the same conventions and report the file line of any problem.
+``vehicle_speed`` (a row with an empty id is an empty timestep). XML is read with sumolib's
+``sumolib.xml.parse`` when it is installed (``vlpnet[sumo]``); the stdlib parsers below follow the
+same conventions, read CSV, stand in without sumolib, and re-read a file sumolib fails on (or
+whose content is invalid) so that every error names the file line.
 
 Errors are ``FcdError`` "<file>:<line>: <problem>": a truncated or malformed file, a missing or
 non-numeric attribute, an unknown vehicle type, a vehicle listed twice in one timestep, or a time
@@ -33,7 +35,7 @@ import numpy as np
 
 from coordinator.trajectories import Trajectories
 
-__all__ = ["FcdError", "read_fcd", "write_fcd_csv", "centre_from_front", "front_from_centre"]
+__all__ = ["FcdError", "read_fcd", "sumolib_available", "write_fcd_csv", "centre_from_front", "front_from_centre"]
 
 
 class FcdError(ValueError):
@@ -111,6 +113,34 @@ def _xml_rows(path: str, default_type: str) -> list[_Row]:
     return rows
 
 
+def _sumolib_xml_rows(path: str, default_type: str) -> list[_Row]:
+    """The rows of an FCD XML file read by sumolib (line numbers 0: errors are re-read by expat)."""
+    import sumolib
+
+    rows: list[_Row] = []
+    where = f"{path}:0"
+    for ts in sumolib.xml.parse(path, "timestep"):
+        time = _number(ts.getAttributeSecure("time", None), "timestep time", where)
+        for v in ts.getChild("vehicle") if ts.hasChild("vehicle") else ():
+            if not v.getAttributeSecure("id", None):
+                raise FcdError(where, "vehicle without an id")
+            speed = v.getAttributeSecure("speed", None)
+            rows.append((time, v.id, _number(v.getAttributeSecure("x", None), "x", where),
+                         _number(v.getAttributeSecure("y", None), "y", where),
+                         _number(v.getAttributeSecure("angle", None), "angle", where),
+                         v.getAttributeSecure("type", None) or default_type,
+                         math.nan if speed is None else _number(speed, "speed", where), 0))
+        rows.append((time, "", math.nan, math.nan, math.nan, "", math.nan, 0))
+    return rows
+
+
+def sumolib_available() -> bool:
+    """True when the optional ``vlpnet[sumo]`` extra (sumolib) is installed."""
+    import importlib.util
+
+    return importlib.util.find_spec("sumolib") is not None
+
+
 _COLUMNS = {"time": ("timestep_time", "time"), "id": ("vehicle_id", "id"), "x": ("vehicle_x", "x"),
             "y": ("vehicle_y", "y"), "angle": ("vehicle_angle", "angle"), "type": ("vehicle_type", "type"),
             "speed": ("vehicle_speed", "speed")}
@@ -185,15 +215,23 @@ def _assemble(rows: list[_Row], path: str, lengths: Mapping[str, float]) -> Traj
     return Trajectories(np.array(times), tuple(ids), vtypes, centre, yaw, speed)
 
 
-def read_fcd(path: str | os.PathLike[str], lengths: Mapping[str, float], *, default_type: str) -> Trajectories:
+def read_fcd(path: str | os.PathLike[str], lengths: Mapping[str, float], *, default_type: str,
+             use_sumolib: bool | None = None) -> Trajectories:
     """Read a SUMO FCD trace (``.xml`` or ``.csv``); ``lengths`` maps vehicle types to lengths (m).
 
-    ``default_type`` is used for vehicles without a type attribute.
+    ``default_type`` is used for vehicles without a type attribute. ``use_sumolib``: read XML with
+    sumolib (default: when it is installed); False: the stdlib parser.
     """
     source = os.fspath(path)
     if not Path(source).is_file():
         raise FcdError(f"{source}:0", "no such file")
-    reader = _csv_rows if source.lower().endswith(".csv") else _xml_rows
+    is_csv = source.lower().endswith(".csv")
+    if not is_csv and (sumolib_available() if use_sumolib is None else use_sumolib):
+        try:
+            return _assemble(_sumolib_xml_rows(source, default_type), source, lengths)
+        except Exception:  # noqa: BLE001 - any failure: the stdlib parser re-reads it and names the line
+            pass
+    reader = _csv_rows if is_csv else _xml_rows
     try:
         rows = reader(source, default_type)
     except UnicodeDecodeError:

@@ -88,3 +88,48 @@ def test_read_fcd_truncated_csv_row_names_line(tmp_path):
     f.write_text("timestep_time;vehicle_id;vehicle_x;vehicle_y;vehicle_angle\n0;a;1;2;90\n0.1;a;1\n")
     with pytest.raises(FcdError, match=r"bad.csv:3: expected 5 fields, got 3"):
         read_fcd(f, LENGTHS, default_type="car")
+
+
+def _same_trajectories(a, b):
+    assert a.vehicle_ids == b.vehicle_ids and a.vehicle_types == b.vehicle_types
+    np.testing.assert_array_equal(a.times_s, b.times_s)
+    np.testing.assert_array_equal(a.present, b.present)
+    np.testing.assert_array_equal(a.centre_xy, b.centre_xy)
+    np.testing.assert_array_equal(a.yaw_rad, b.yaw_rad)
+    np.testing.assert_array_equal(a.speed_mps, b.speed_mps)
+
+
+@pytest.fixture
+def sumo_trace(repo_root):
+    """The FCD trace SUMO generated from scenarios/sumo (make sumo-trace), in both of its forms."""
+    return repo_root / "scenarios" / "sumo" / "highway.fcd.xml", repo_root / "scenarios" / "sumo" / "highway.fcd.csv"
+
+
+SUMO_LENGTHS = {"car": 4.5, "truck": 12.0}
+
+
+@pytest.mark.parametrize("which", ["fixture", "sumo"])
+def test_read_fcd_sumolib_and_stdlib_give_same_trajectories(fixture_xml, sumo_trace, which):
+    pytest.importorskip("sumolib")
+    path, lengths = (fixture_xml, LENGTHS) if which == "fixture" else (sumo_trace[0], SUMO_LENGTHS)
+    _same_trajectories(read_fcd(path, lengths, default_type="car", use_sumolib=True),
+                       read_fcd(path, lengths, default_type="car", use_sumolib=False))
+
+
+def test_read_fcd_sumolib_errors_still_name_the_line(tmp_path):
+    pytest.importorskip("sumolib")
+    bad = tmp_path / "bad.xml"
+    bad.write_text('<fcd-export>\n<timestep time="0">\n<vehicle id="a" x="1" y="oops" angle="0"/>\n'
+                   '</timestep>\n</fcd-export>\n')
+    with pytest.raises(FcdError, match=r"bad.xml:3: y is not a number"):
+        read_fcd(bad, LENGTHS, default_type="car", use_sumolib=True)
+
+
+def test_sumo_trace_xml_and_csv_forms_give_same_trajectories(sumo_trace):
+    xml, csv_form = (read_fcd(p, SUMO_LENGTHS, default_type="car") for p in sumo_trace)
+    _same_trajectories(xml, csv_form)
+    # SUMO's own output: 40 vehicles on a 1 km three-lane road, entering and leaving within 60 s
+    assert len(xml.vehicle_ids) == 40 and xml.n_epochs == 600
+    assert xml.present[0].sum() < 5 and xml.present.any(axis=0).all() and not xml.present[-1].all()
+    lanes = np.unique(np.round(xml.centre_xy[..., 1][xml.present], 1))
+    assert set(lanes.tolist()) >= {-3.5, 0.0, 3.5}

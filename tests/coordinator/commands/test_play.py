@@ -136,3 +136,16 @@ def test_play_engine_zenoh_writes_the_local_engines_trace(small, tmp_path):
         for col in ("est_x_m", "est_y_m"):
             if a[col]:
                 assert abs(float(a[col]) - float(b[col])) <= 2e-6  # the CSV prints 6 decimals
+
+
+def test_play_the_shipped_sumo_trace(repo_root, tmp_path):
+    """`vlpnet play scenarios/highway.toml --fcd scenarios/sumo/highway.fcd.xml` (a trace SUMO wrote)."""
+    out = tmp_path / "sumo"
+    assert main(["play", str(repo_root / "scenarios" / "highway.toml"), "--fcd",
+                 str(repo_root / "scenarios" / "sumo" / "highway.fcd.xml"), "--epochs", "8", "--no-recording",
+                 "--quiet", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["vehicles"] == 40 and summary["epochs"] == 8 and summary["fcd"].endswith("highway.fcd.xml")
+    rows = list(csv.DictReader(open(out / "trace.csv")))
+    assert {r["vehicle"] for r in rows} <= {f"cars.{k}" for k in range(34)} | {f"trucks.{k}" for k in range(6)}
+    assert any(r["fix"] == "1" for r in rows)
