@@ -36,3 +36,46 @@ def test_zenoh_engine_trace_equals_local_engine(short_highway):
         assert has[..., 0].sum() > 100
         assert np.max(np.abs(a.estimate[has] - b.estimate[has])) <= 1e-9
         assert np.array_equal(a.iterations, b.iterations)
+
+
+def _recording_factory(engines):
+    def factory(n, options):
+        engines.append(zenoh_engine(n, options))
+        return engines[-1]
+
+    return factory
+
+
+def test_zenoh_engine_drops_and_counts_invalid_messages(short_highway):
+    scenario, tr = short_highway
+    tr = tr.take_epochs(8)
+    local = Playback(scenario, tr, modes=(True,))
+    local.run()
+    engines = []
+
+    def garbage(k, n):  # after epoch 2: junk on an agent's input key and on the iterates
+        if k == 2:
+            e = engines[0]
+            running = min(e.tasks)
+            e.hub.publish(e.play_keys.play(f"v{running}"), b"\x93not a map")
+            e.hub.publish(e.play_keys.track(f"v{running}"), b"\x81\xa1v\x01")
+
+    zen = Playback(scenario, tr, modes=(True,), engine_factory=_recording_factory(engines))
+    zen.run(progress=garbage)
+    assert engines[0].messages["invalid"] >= 1 and engines[0].closed
+    has = np.isfinite(local.tracks[0].estimate)
+    assert np.max(np.abs(local.tracks[0].estimate[has] - zen.tracks[0].estimate[has])) <= 1e-9
+
+
+def test_zenoh_engine_dead_agent_fails_naming_the_vehicle(short_highway):
+    scenario, tr = short_highway
+    engines = []
+
+    def crash(k, n):
+        if k == 3:
+            engines[0].tasks[min(engines[0].tasks)].cancel()
+
+    pb = Playback(scenario, tr.take_epochs(8), modes=(True,), engine_factory=_recording_factory(engines))
+    with pytest.raises(RuntimeError, match=r"agent of vehicle \d+ ended"):
+        pb.run(progress=crash)
+    assert pb.epochs_done == 3 and engines[0].closed and not engines[0].tasks
