@@ -56,14 +56,14 @@ def run(args: argparse.Namespace | None = None) -> dict:
 def suite(console, *, trials=None, quick: bool = False) -> dict:
     """The ``vlpnet bench`` entry (benchmarks/__init__.py contract): figures as ``playback_*`` keys.
 
-    ``trials`` does not apply to a playback; ``quick`` plays the first 50 epochs (local) and 20
+    ``trials`` does not apply to a playback; ``quick`` plays the first 50 epochs (local) and 10
     (zenoh). The local engine's figures keep their ``playback_*`` keys; the Zenoh engine's are
     ``playback_zenoh_*``.
     """
     from rich.table import Table
 
     runs = {"local": run(argparse.Namespace(epochs=50 if quick else None, engine="local")),
-            "zenoh": run(argparse.Namespace(epochs=20 if quick else ZENOH_EPOCHS, engine="zenoh"))}
+            "zenoh": run(argparse.Namespace(epochs=10 if quick else ZENOH_EPOCHS, engine="zenoh"))}
     local = runs["local"]
     table = Table(title=f"playback: {local['scenario']}, {local['vehicles']} vehicles, cooperative")
     for col in ("engine", "epochs", "simulated (s)", "wall (s)", "CPU (s)", "epochs/s", "real-time factor (wall)",
