@@ -108,14 +108,27 @@ def test_bad_scenario_file_names_file_and_field(tmp_path, capsys):
     assert "bad.toml" in err and "power_w" in err
 
 
+def _wait_until_iterating(proc: subprocess.Popen, cpu_s: float = 6.0, timeout_s: float = 300.0) -> None:
+    """Wait until the run has spent ``cpu_s`` of CPU (imports take ~2 s), however loaded the machine."""
+    import psutil
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        times = psutil.Process(proc.pid).cpu_times()
+        if times.user + times.system >= cpu_s:
+            return
+        time.sleep(0.2)
+    raise AssertionError("the run did not start iterating in time")
+
+
 def test_sigint_leaves_valid_partial_output(tmp_path):
     """Ctrl-C during a long run: exit 130, summary marked incomplete, trace and recording readable."""
     cmd = [sys.executable, "-m", "coordinator.cli", "run", "--trials", "40", "--algorithm", "ccgp",
            "--set", "algorithm.max_iterations=100000", "--set", "algorithm.delta=0.0", "--out", str(tmp_path)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, "COLUMNS": "120"})
     try:
-        time.sleep(6.0)  # imports and the first iterations
-        assert proc.poll() is None, proc.communicate()
+        _wait_until_iterating(proc)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
