@@ -137,7 +137,7 @@ class AgentSpec:
             unit=field_str(m, "unit"), index=field_int(m, "index"), n_units=field_int(m, "n_units", lo=1),
             algorithm=algorithm, schedule=schedule, cooperative=field_bool(m, "cooperative"),
             lambda0=field_float(m, "lambda0", positive=True), xi=field_float(m, "xi", positive=True),
-            beta=field_float(m, "beta", positive=True), delta=field_float(m, "delta", positive=True),
+            beta=field_float(m, "beta", positive=True), delta=field_float(m, "delta", non_negative=True),
             max_iterations=field_int(m, "max_iterations", lo=1), epsilon=field_float(m, "epsilon", positive=True),
             dim=dim, height=field_float(m, "height"), x0=field_vec(m, "x0", dim), seed=field_int(m, "seed"),
             pds=pds, anchors=anchors, neighbours=neighbours, links=links, comms=comms, resume=resume,

@@ -146,10 +146,12 @@ def _finite(v: object, key: str) -> float:
     return float(v)
 
 
-def field_float(m: Mapping[str, Any], key: str, *, positive: bool = False) -> float:
+def field_float(m: Mapping[str, Any], key: str, *, positive: bool = False, non_negative: bool = False) -> float:
     v = _finite(m.get(key), key)
     if positive and v <= 0.0:
         raise WireError(f"{key}: expected a positive number, got {v}")
+    if non_negative and v < 0.0:
+        raise WireError(f"{key}: expected a non-negative number, got {v}")
     return v
 
 

@@ -50,7 +50,7 @@ def _malformed(rng: np.random.Generator, n: int, key_kind: str) -> bytes:
 def test_fuzzed_payloads_are_counted_and_change_nothing():
     sc = load_scenario(DEFAULT_SCENARIO)
     raw = copy.deepcopy(sc.raw)
-    raw["algorithm"] = {**raw["algorithm"], "schedule": "synchronous", "max_iterations": 1000, "delta": 1e-300}
+    raw["algorithm"] = {**raw["algorithm"], "schedule": "synchronous", "max_iterations": 3000, "delta": 0.0}
     sc = scenario_from_dict(raw, source="fuzz")
     ep = free_loopback_endpoint()
     out = {}
@@ -79,6 +79,7 @@ def test_fuzzed_payloads_are_counted_and_change_nothing():
             t = targets[n % len(targets)]
             pubs[t].put(_malformed(rng, n // len(targets), t[0]))
             sent[t] += 1
+        time.sleep(2.0)  # closing a session drops what it has not flushed yet: let the hub deliver it all
         sub.undeclare()
         for p in pubs.values():
             p.undeclare()
