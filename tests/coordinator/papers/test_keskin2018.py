@@ -49,8 +49,8 @@ def test_reproduce_bad_paper_exits_2(tmp_path, capsys):
     assert "nope" in capsys.readouterr().err
 
 
-@pytest.mark.slow
 def test_reproduce_quick_cli_writes_the_full_report(repo_root, tmp_path):
+    """`vlpnet reproduce --quick` in CI (issue 4): ~80 s for all three papers on this machine."""
     out = tmp_path / "quick"
     done = subprocess.run([sys.executable, "-m", "coordinator.cli", "reproduce", "--quick", "--out", str(out)],
                           cwd=repo_root, capture_output=True, text=True, timeout=900)
