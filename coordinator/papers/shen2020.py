@@ -128,10 +128,12 @@ def _tick(progress, done, total):
 
 
 def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
-    """The claims of seed 001 with vlpnet's numbers; figures into ``out_dir``."""
+    """The claims of seed 001 with vlpnet's numbers; figures into ``out_dir/figures``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     size = _SIZES[bool(quick)]
+    figures = out_dir / "figures"  # where the report looks (coordinator.papers contract)
+    figures.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(2020)
     model = receiver_model()
     steps, total = 0, 6
@@ -218,9 +220,9 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
           abs(bas_rot - true_angle) < 1e-6)
     curves = {k: v[2] for k, v in mc20.items() if v[2] is not None}
     write_convergence_figure(curves, (crb_path20[:, 0].mean(), np.degrees(crb_path20[:, 1].mean())),
-                             out_dir / "shen2020_fig6_convergence.png",
+                             figures / "shen2020_fig6_convergence.png",
                              title=f"seed 001 Fig. 6: RMSE vs iteration, 20 dB, {n_mc} trials")
-    _path_figure(theta, crb_path20, crb_path10, mc20, mc10, out_dir / "shen2020_fig7_path.png")
+    _path_figure(theta, crb_path20, crb_path10, mc20, mc10, figures / "shen2020_fig7_path.png")
 
     # receiver design (Fig. 11, spec target 7)
     tilts = np.arange(20, 81, 10)

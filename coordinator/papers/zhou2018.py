@@ -112,10 +112,12 @@ def _fim_check(model) -> tuple[float, int, float]:
 
 
 def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
-    """The claims of seed 002 with vlpnet's numbers; figures into ``out_dir``."""
+    """The claims of seed 002 with vlpnet's numbers; figures into ``out_dir/figures``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     size = _SIZES[bool(quick)]
+    figures = out_dir / "figures"  # where the report looks (coordinator.papers contract)
+    figures.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(2018)
     model = _model()
     found: list[Claim] = []
@@ -168,7 +170,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
                   np.degrees(np.sqrt(np.mean([c[1] ** 2 for c in v["curves"]], axis=0))))
               for k, v in res.items() if k in ("PASS", "PSO", "SA")}  # fixed K = 50: curves align
     write_convergence_figure(curves, (float(np.sqrt(np.mean(crb_p**2))), float(np.degrees(np.sqrt(np.mean(crb_o**2))))),
-                             out_dir / "zhou2018_fig4_convergence.png",
+                             figures / "zhou2018_fig4_convergence.png",
                              title=f"seed 002 Figs. 4-5: RMSE vs iteration, 20 dB, {n} random poses")
 
     snrs = size["snr"]
@@ -184,7 +186,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
           per_20db > 5 and (snrs[-1] < 60 or medians[-1] < 0.005),
           "" if per_20db > 5 else "with the spec's defaults (L1(k) = 0.9/sqrt(k) m, H_k by rank, K = 50) the "
                                   "search resolution, not the noise, limits PASS at high SNR")
-    _snr_figure(snrs, sweep, out_dir / "zhou2018_fig8_snr.png")
+    _snr_figure(snrs, sweep, figures / "zhou2018_fig8_snr.png")
     return found
 
 

@@ -25,7 +25,7 @@ def test_claims_quick_smoke(tmp_path, monkeypatch):
     by_figure = {c.figure: c for c in found}
     assert by_figure["eq. 14"].holds and by_figure["Sec. IV, eqs. 30-33"].holds and by_figure["Sec. III"].holds
     assert by_figure["Fig. 9"].holds
-    assert (tmp_path / "shen2020_fig6_convergence.png").exists() and (tmp_path / "shen2020_fig7_path.png").exists()
+    assert (tmp_path / "figures" / "shen2020_fig6_convergence.png").exists() and (tmp_path / "figures" / "shen2020_fig7_path.png").exists()
     assert calls[-1][0] == calls[-1][1]
 
 

@@ -22,7 +22,7 @@ def test_claims_quick_smoke(tmp_path, monkeypatch):
     assert found and all(isinstance(c, Claim) and c.paper == "zhou2018" for c in found)
     exact = [c for c in found if c.figure in ("Sec. II, eq. 3", "Prop. 1, eqs. 36-44", "Sec. V (spec R4)", "Thms. 3-4")]
     assert len(exact) == 4 and all(c.holds for c in exact)
-    assert (tmp_path / "zhou2018_fig4_convergence.png").exists() and (tmp_path / "zhou2018_fig8_snr.png").exists()
+    assert (tmp_path / "figures" / "zhou2018_fig4_convergence.png").exists() and (tmp_path / "figures" / "zhou2018_fig8_snr.png").exists()
 
 
 @pytest.mark.slow
