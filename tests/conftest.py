@@ -1,9 +1,13 @@
-"""Shared pytest fixtures: a seeded generator and the repository root."""
+"""Shared pytest fixtures: a seeded generator, the repository root, the thesis Fig. 5.2 network
+(spec §5) as a channel.network.Network, and the scenarios of the papers."""
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from channel.network import Network
 
 
 @pytest.fixture
@@ -52,3 +56,48 @@ def at_power(thesis):
         return thesis.with_overrides({"anchors.*.power_w": power_w, "noise.model": noise})
 
     return make
+
+
+def _s(*v: float) -> np.ndarray:
+    return np.array(v, dtype=float)
+
+
+def build_thesis_network(ceiling_w: float = 1.0, unit_led_w: float = 1.0) -> Network:
+    """The Sec. 5.5 network: 4 ceiling LEDs, 2 units with 2 PDs and 1 LED each, 8 links.
+
+    Links 0-5 are the ceiling links (PD 1 of each unit sees three ceiling LEDs), link 6 is
+    V2.led1 -> V1 PD 2 and link 7 is V1.led1 -> V2 PD 2 (spec §5, connectivity).
+    """
+    return Network(
+        unit_ids=("V1", "V2"),
+        emitter_ids=("L1", "L2", "L3", "L4", "V1.led1", "V2.led1"),
+        emitter_unit=[-1, -1, -1, -1, 0, 1],
+        emitter_offset=[_s(1, 1, 5), _s(1, 9, 5), _s(9, 1, 5), _s(9, 9, 5), _s(0.1, 0, 0), _s(0.1, 0, 0)],
+        emitter_normal=[_s(0, 0, -1)] * 4 + [_s(0.9, 0.4, 0.1), _s(-0.8, 0.1, 0.1)],
+        emitter_power_w=[ceiling_w] * 4 + [unit_led_w] * 2,
+        emitter_order=[1] * 6,
+        pd_unit=[0, 0, 1, 1],
+        pd_offset=[_s(0, -0.1, 0), _s(0, 0.1, 0)] * 2,
+        pd_normal=[_s(0.3, -0.1, 1), _s(0.8, 0.6, 0.1), _s(0.2, 0.4, 1), _s(-0.7, 0.2, 0.1)],
+        pd_area_m2=[1e-4] * 4,
+        link_pd=[0, 0, 0, 2, 2, 2, 1, 3],
+        link_emitter=[0, 1, 2, 1, 2, 3, 5, 4],
+    )
+
+
+@pytest.fixture
+def thesis_network() -> Callable[..., Network]:
+    """Builder ``thesis_network(ceiling_w=1.0, unit_led_w=1.0)`` of the Fig. 5.2 network."""
+    return build_thesis_network
+
+
+@pytest.fixture
+def truth() -> np.ndarray:
+    """(units, 3) m true unit centres x1 = (2, 5, 1), x2 = (6, 6, 1.5) (spec §5)."""
+    return np.array([[2.0, 5.0, 1.0], [6.0, 6.0, 1.5]])
+
+
+@pytest.fixture
+def sigma_w() -> float:
+    """W, the calibrated noise std of every link (spec §6)."""
+    return 1.336e-8
