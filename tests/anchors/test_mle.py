@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import build_thesis_network  # tests/conftest.py: the one builder of the thesis network
 from numpy.testing import assert_allclose, assert_array_equal
 
 from anchors.estimators.base import Status
@@ -20,8 +19,23 @@ SIGMA_W = 1.336e-8  # spec §6, W
 
 
 def thesis_network(ceiling_power_w: float) -> Network:
-    """Thesis Fig. 5.2 network (spec §5) at this ceiling power, from the shared builder."""
-    return build_thesis_network(ceiling_power_w)
+    """Thesis Fig. 5.2 network (spec §5): 4 ceiling LEDs, 2 units, 6 ceiling + 2 cooperative links."""
+    s = lambda *v: np.array(v, float)  # noqa: E731
+    return Network(
+        unit_ids=("V1", "V2"),
+        emitter_ids=("L1", "L2", "L3", "L4", "V1.led1", "V2.led1"),
+        emitter_unit=[-1, -1, -1, -1, 0, 1],
+        emitter_offset=[s(1, 1, 5), s(1, 9, 5), s(9, 1, 5), s(9, 9, 5), s(0.1, 0, 0), s(0.1, 0, 0)],
+        emitter_normal=[s(0, 0, -1)] * 4 + [s(0.9, 0.4, 0.1), s(-0.8, 0.1, 0.1)],
+        emitter_power_w=[ceiling_power_w] * 4 + [1.0, 1.0],
+        emitter_order=[1] * 6,
+        pd_unit=[0, 0, 1, 1],
+        pd_offset=[s(0, -0.1, 0), s(0, 0.1, 0)] * 2,
+        pd_normal=[s(0.3, -0.1, 1), s(0.8, 0.6, 0.1), s(0.2, 0.4, 1), s(-0.7, 0.2, 0.1)],
+        pd_area_m2=[1e-4] * 4,
+        link_pd=[0, 0, 0, 2, 2, 2, 1, 3],
+        link_emitter=[0, 1, 2, 1, 2, 3, 5, 4],
+    )
 
 
 @pytest.fixture
