@@ -182,8 +182,8 @@ def build_sets(
     link[rx, slot] = links
     scale[rx, slot] = scale_link
 
-    safe_link = np.where(link >= 0, link, 0)
-    c0 = np.where(valid, measurements[:, safe_link] * scale, 0.0)
+    padded = np.pad(measurements, ((0, 0), (0, 1)))  # a zero column for the padding (and for no links at all)
+    c0 = np.where(valid, padded[:, np.where(link >= 0, link, -1)] * scale, 0.0)
 
     # Alg. 2 halfspaces {z : (y - x).n_R >= 0} of the ceiling functions, as a.z <= b (eq. 5.43)
     ceiling = valid & ~coop

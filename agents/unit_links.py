@@ -96,19 +96,24 @@ def build_unit_links(
     *,
     heights: np.ndarray | None,
     cooperative: bool = True,
-    outgoing: bool = True,
+    outgoing: bool | np.ndarray = True,
+    incoming: np.ndarray | None = None,
 ) -> UnitLinks:
     """Padded link tables from RSS ``measurements`` (trials, links) W.
 
     sigma_w : (links,) or (trials, links) W noise std; heights : (units,) m (2-D) or None (3-D).
     cooperative : False keeps the ceiling links only. outgoing : also give each unit the
-    cooperative links its LEDs send into other units' PDs (block-coordinate descent on eq. 5.9).
+    cooperative links its LEDs send into other units' PDs (block-coordinate descent on eq. 5.9);
+    a (links,) bool mask gives the senders only the cooperative links it marks. incoming : a
+    (links,) bool mask of the links their receivers use (None: all).
     """
     measurements = np.atleast_2d(np.asarray(measurements, dtype=float))
     sigma_w = np.broadcast_to(np.asarray(sigma_w, dtype=float), measurements.shape)
     coop = network.link_is_coop
-    incoming = np.flatnonzero(np.ones(network.n_links, bool) if cooperative else ~coop)
-    sending = np.flatnonzero(coop) if (cooperative and outgoing) else np.zeros(0, np.intp)
+    receiving = np.ones(network.n_links, bool) if incoming is None else np.asarray(incoming, bool)
+    incoming = np.flatnonzero(receiving if cooperative else receiving & ~coop)
+    outgoing_mask = np.broadcast_to(np.asarray(outgoing, bool), (network.n_links,))
+    sending = np.flatnonzero(coop & outgoing_mask) if cooperative else np.zeros(0, np.intp)
     links = np.concatenate([incoming, sending])
     sign = np.concatenate([np.ones(len(incoming)), -np.ones(len(sending))])
     rx, tx = network.link_rx_unit[links], network.link_tx_unit[links]
@@ -135,7 +140,8 @@ def build_unit_links(
     other_point[at] = np.where(sign[:, None] > 0, network.emitter_offset[e], network.pd_offset[p])
     n_t[at], n_r[at] = network.emitter_normal[e], network.pd_normal[p]
     order[at], power[at], area[at] = network.emitter_order[e], network.emitter_power_w[e], network.pd_area_m2[p]
-    safe = np.where(valid, link, 0)
+    safe = np.where(valid, link, -1)  # -1: the padding column appended below (also when there are no links)
+    measurements, sigma_w = np.pad(measurements, ((0, 0), (0, 1))), np.pad(sigma_w, ((0, 0), (0, 1)), constant_values=1.0)
     return UnitLinks(
         valid=valid, link=link, sign=signs, other_unit=other, own_offset=own_offset, other_point=other_point,
         n_t=n_t, n_r=n_r, order=order, power_w=power, area_m2=area,

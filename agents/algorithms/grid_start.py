@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from agents.algorithms.box import box_bounds
 from agents.unit_links import UnitLinks, link_values
 
 __all__ = ["grid_start", "room_grid"]
@@ -21,9 +22,14 @@ _CHUNK = 256  # grid points per batched evaluation (bounds memory at trials * ro
 
 
 def room_grid(room: np.ndarray, step_m: float) -> np.ndarray:
-    """(points, dim) m: the cell centres of a grid of pitch <= step_m over the box [0, room]."""
-    axes = [(np.arange(n) + 0.5) * (r / n) for r, n in ((r, max(1, int(np.ceil(r / step_m)))) for r in room)]
-    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(room))
+    """(points, dim) m: the cell centres of a grid of pitch <= step_m over the (finite) box
+    ``room`` ((dim,) for [0, room] or (2, dim) for [lo, hi], agents/algorithms/box.py)."""
+    lo, hi = box_bounds(room)
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise ValueError("a grid start needs a finite box")
+    counts = [max(1, int(np.ceil((b - a) / step_m))) for a, b in zip(lo, hi)]
+    axes = [a + (np.arange(n) + 0.5) * ((b - a) / n) for a, b, n in zip(lo, hi, counts)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(lo))
 
 
 def grid_start(

@@ -32,6 +32,7 @@ from typing import Literal
 
 import numpy as np
 
+from agents.algorithms.box import in_box
 from agents.algorithms.grid_start import grid_start
 from agents.algorithms.refine_guard import GuardOptions, guard
 from agents.unit_links import LinkValues, UnitLinks, link_values
@@ -71,10 +72,6 @@ def local_covariance(values: LinkValues) -> np.ndarray:
     return np.linalg.pinv(values.information(), hermitian=True)
 
 
-def _in_room(z: np.ndarray, room: np.ndarray) -> np.ndarray:
-    return np.all((z >= 0.0) & (z <= room), axis=-1)
-
-
 def _gauss_newton(links: UnitLinks, rows, z, positions, cov, room, opts: RefineOptions) -> np.ndarray:
     """``inner_iterations`` backtracking Gauss-Newton steps on C_j, batched over (trials, rows)."""
     eye = np.eye(z.shape[-1])
@@ -82,8 +79,11 @@ def _gauss_newton(links: UnitLinks, rows, z, positions, cov, room, opts: RefineO
         v = link_values(links, rows, z, positions, cov)
         cost = v.cost()
         h = v.information()
-        h = h + 1e-12 * np.trace(h, axis1=-2, axis2=-1)[..., None, None] * eye  # keeps F_j invertible
+        trace = np.trace(h, axis1=-2, axis2=-1)[..., None, None]
+        blind = ~(trace > 0)  # no link in view at z: no information, no step (not a singular solve)
+        h = np.where(blind, eye, h + 1e-12 * trace * eye)  # the ridge keeps F_j invertible
         rhs = np.einsum("trf,trf,trfi->tri", v.weight, v.residual, v.grad)
+        rhs = np.where(blind[..., 0], 0.0, rhs)
         step = np.linalg.solve(h, rhs[..., None])[..., 0]  # Gauss-Newton on C_j
         step = np.where(np.isfinite(step), step, 0.0)
         t = np.full(z.shape[:-1], opts.relaxation if opts.schedule == "sequential" else opts.jacobi_damping)
@@ -94,7 +94,7 @@ def _gauss_newton(links: UnitLinks, rows, z, positions, cov, room, opts: RefineO
                 break
             trial = z + t[..., None] * step
             at_trial = link_values(links, rows, trial, positions, cov, with_grad=False)
-            ok = _in_room(trial, room) & (at_trial.cost() < cost)
+            ok = in_box(trial, room) & (at_trial.cost() < cost)
             take = pending & ok
             new[take] = trial[take]
             pending &= ~ok
@@ -144,7 +144,7 @@ def refine_step(
     z_rows, mu_rows : (trials, rows, dim) m, the current estimates and the CSGP anchors.
     positions : (trials, units, 3) m, the latest broadcast positions of every unit.
     cov : (trials, units, dim, dim) m^2 broadcast covariances, or None (neighbours known).
-    room : (dim,) m, the box [0, room] the estimates must stay in.
+    room : (dim,) m, the box [0, room] the estimates must stay in, or (2, dim) [lo, hi] (agents/algorithms/box.py).
     explore : first round: jump to the best grid point first where it beats z (grid_start.py).
     """
     room = np.asarray(room, dtype=float)

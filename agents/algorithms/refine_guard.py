@@ -4,7 +4,7 @@ A refined point x (from the CSGP anchor mu) is accepted only if every test holds
 from the unit's own measurements and its neighbours' broadcasts, never from the truth:
 
 1. finite: x is a number;
-2. in the room: 0 <= x <= room (the box every estimate lives in);
+2. in the room: x in the box every estimate lives in (agents/algorithms/box.py);
 3. consistent with the Lambertian sets: every link of the unit is in view at x, i.e. x lies in
    each function's quasiconvex region Omega_f (eq. 5.26) and the model of eqs. 5.5-5.6 applies;
 4. the cost decreased: C_j(x) <= C_j(mu) (the unit's terms of eq. 5.9, agents/unit_links.py);
@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.algorithms.box import in_box
 from agents.unit_links import LinkValues
 
 __all__ = ["GuardOptions", "guard_tests", "guard"]
@@ -57,7 +58,7 @@ def guard_tests(
     well_conditioned = (eig[..., 0] > 0) & (eig[..., -1] <= opts.max_condition * eig[..., 0])
     return {
         "finite": finite,
-        "in_room": np.all((x_safe >= 0.0) & (x_safe <= room), axis=-1),
+        "in_room": in_box(x_safe, room),
         "in_view": np.all(at_x.in_view, axis=-1),
         "cost_decreased": at_x.cost() <= at_mu.cost(),
         "well_conditioned": well_conditioned,

@@ -74,3 +74,14 @@ def test_refine_step_keeps_the_anchor_where_the_guard_refuses(at_power):
     refused = ~step.accepted
     assert refused.mean() > 0.5
     assert_allclose(step.x[refused], mu[refused], atol=0)
+
+
+def test_a_unit_with_no_link_in_view_takes_no_step(thesis):
+    """Above the ceiling (3-D) every LED is behind the PDs: F_j = 0, so no step (not a singular solve)."""
+    network = thesis.network()
+    meas = link_gains(network, thesis.truth)[None]
+    links = build_unit_links(network, meas, np.full(network.n_links, SIGMA_W), heights=None, cooperative=False)
+    above = np.array([[[2.0, 3.0, 10.0], [7.0, 8.0, 12.0]]])
+    assert np.all(link_values(links, np.arange(2), above, above).information() == 0)
+    out = _gauss_newton(links, np.arange(2), above, above, None, np.full(3, 20.0), RefineOptions())
+    assert_allclose(out, above, atol=0)
