@@ -9,9 +9,10 @@ the epoch's network and draws the measurements. It hands an ``EpochInput`` to a
    (``agents.odometry.dead_reckon``);
 3. an agent without an estimate starts under the street/traffic light it receives best
    (``anchors.initialisation.strongest_led``) once it hears one;
-4. every agent runs a bounded number of CSGP iterations (``agents.algorithms.csgp.csgp_step``,
-   Alg. 5, synchronous schedule) on its own measurements with its neighbours' latest broadcast
-   estimates; functions of neighbours without an estimate are left out.
+4. every agent runs a bounded number of CSGP iterations (Alg. 5, synchronous schedule), and with
+   csgp-ml a few guarded ML refinement rounds (``agents.playback_tracker``), on its own
+   measurements with its neighbours' latest broadcast estimates; links of neighbours without an
+   estimate are left out.
 
 ``LocalPlaybackEngine`` runs all agents in one process, batched over the vehicles. A Zenoh engine
 implements the same two methods with one asyncio agent per vehicle (issue 3): ``step_epoch``
@@ -26,13 +27,12 @@ from typing import Protocol
 
 import numpy as np
 
-from agents.algorithms.csgp import csgp_step
 from agents.odometry import dead_reckon
-from agents.sets import build_sets
+from agents.playback_tracker import EpochSolver, TrackerOptions, epoch_problem
 from anchors.initialisation import strongest_led
 from channel.network import Network
 
-__all__ = ["EpochInput", "EpochOutput", "PlaybackEngine", "TrackerOptions", "LocalPlaybackEngine"]
+__all__ = ["EpochInput", "EpochOutput", "PlaybackEngine", "LocalPlaybackEngine"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,6 +41,8 @@ class EpochInput:
 
     network : this epoch's hardware (offsets at the known headings) and links.
     measurements : (links,) W noisy RSS of ``network``'s links.
+    sigma_w : (links,) W each receiver's noise std of the link, as it knows it: its noise model
+        at the measured power (the refinement's weights; constant under Gaussian noise).
     present : (vehicles,) bool, on the road this epoch.
     speed_mps, heading_rad : (vehicles,) each vehicle's own odometry since the previous epoch.
     """
@@ -50,6 +52,7 @@ class EpochInput:
     dt_s: float
     network: Network
     measurements: np.ndarray
+    sigma_w: np.ndarray
     present: np.ndarray
     speed_mps: np.ndarray
     heading_rad: np.ndarray
@@ -73,19 +76,6 @@ class PlaybackEngine(Protocol):
     def close(self) -> None: ...
 
 
-@dataclass(frozen=True)
-class TrackerOptions:
-    """CSGP budget and Armijo parameters (thesis Alg. 3 values by default)."""
-
-    cooperative: bool = True
-    iterations: int = 10
-    first_iterations: int = 200
-    lambda0: float = 1.0
-    xi: float = 0.5
-    beta: float = 1e-3
-    epsilon: float = 1e-9
-
-
 class LocalPlaybackEngine:
     """All vehicles' agents in this process, updated together (synchronous schedule)."""
 
@@ -95,7 +85,7 @@ class LocalPlaybackEngine:
         self._running = np.zeros(n_vehicles, bool)
 
     def step_epoch(self, epoch: EpochInput) -> EpochOutput:
-        opts, net = self.options, epoch.network
+        net = epoch.network
         present = np.asarray(epoch.present, bool)
         started, stopped = np.flatnonzero(present & ~self._running), np.flatnonzero(~present & self._running)
         self._running = present.copy()
@@ -114,28 +104,14 @@ class LocalPlaybackEngine:
             start = strongest_led(net, meas, dim=2, room=np.zeros(3))[0]
             self._estimate[new] = start[new]
         known = np.all(np.isfinite(self._estimate), axis=-1)
-        # 4. bounded CSGP with the neighbours' latest estimates (only neighbours that have one)
-        keep = ~net.link_is_coop | known[np.maximum(net.link_tx_unit, 0)]
-        if not opts.cooperative:
-            keep &= ~net.link_is_coop
-        sub = net.subset_links(keep)
-        rows_all = np.flatnonzero(known & np.isin(np.arange(net.n_units), sub.link_rx_unit))
-        n_iter = 0
-        if len(rows_all):
-            sets = build_sets(sub, meas[:, keep], heights=np.zeros(net.n_units), cooperative=opts.cooperative,
-                              eps=opts.epsilon)
-            z = np.where(known[:, None], self._estimate, 0.0)[None]  # (1, vehicles, 2)
-            lam = np.full((1, len(rows_all)), opts.lambda0)
-            n_iter = opts.first_iterations if np.isin(np.flatnonzero(new), rows_all).any() else opts.iterations
-            for k in range(n_iter):  # the iterations are the algorithm; each one is batched
-                rows_mask = np.ones(len(rows_all), bool) if k < opts.iterations else new[rows_all]
-                rows = rows_all[rows_mask]
-                r = csgp_step(sets, rows, z[:, rows], sets.full_positions(z), lam[:, rows_mask],
-                              beta=opts.beta, xi=opts.xi)
-                ok = np.all(np.isfinite(r.x), axis=-1)
-                z[:, rows] = np.where(ok[..., None], r.x, z[:, rows])
-                lam[:, rows_mask] = r.lam
-            self._estimate[rows_all] = z[0, rows_all]
+        # 4. the bounded CSGP (csgp-ml) iterations with the neighbours' latest estimates
+        problem = epoch_problem(net, epoch.measurements, epoch.sigma_w, known & ~new, self.options)
+        rows = np.flatnonzero(known & problem.has_links)
+        solver = EpochSolver(problem, rows, np.where(known[:, None], self._estimate, 0.0), new[rows], self.options)
+        for n in range(solver.iterations):  # the iterations are the algorithm; each one is batched
+            solver.step(n)
+        self._estimate[rows] = solver.z[0, rows]
+        n_iter = solver.iterations
         return EpochOutput(estimate=self._estimate.copy(), started=started, stopped=stopped, iterations=n_iter)
 
     def close(self) -> None:

@@ -8,11 +8,12 @@ Per epoch it does exactly what ``LocalPlaybackEngine`` does for its row:
 1. predict from its previous estimate with its own odometry (``agents.odometry.dead_reckon``);
 2. without an estimate, start under the street/traffic light it receives best
    (``anchors.initialisation.strongest_led``), and take the larger first-fix budget;
-3. publish x^(0) (nil without an estimate), learn from its neighbours' x^(0) which of them have
-   an estimate (links from the others are left out, as in the local engine), then run its
-   bounded CSGP iterations (``csgp_step``, Alg. 5) on its own links. Synchronous schedule: x^(n+1)
-   is computed once every neighbour's x^(n) is in (the round barrier); a neighbour whose budget
-   is spent ("final") stays at its last iterate.
+3. publish x^(0) (nil without an estimate, and at a first fix) with the V2V links it heard, learn from its
+   neighbours' x^(0) which of them have an estimate (links from the others are left out, as in
+   the local engine) and which of its own LEDs' links they heard, then run its bounded CSGP
+   iterations and csgp-ml refinement rounds (``agents.playback_tracker.EpochSolver``) on those
+   links. Synchronous schedule: x^(n+1) is computed once every neighbour's x^(n) is in (the round
+   barrier); a neighbour whose budget is spent ("final") stays at its last iterate.
 
 It subscribes to a vehicle's iterates when it first hears that vehicle. While it waits, and once
 it is done with an epoch, it re-sends its latest iterate with the epoch's history every
@@ -30,12 +31,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from agents.algorithms.csgp import csgp_step
 from agents.bus import Bus
 from agents.odometry import dead_reckon
-from agents.playback_engine import TrackerOptions
-from agents.playback_wire import PlayKeys, decode_play, decode_track, encode_track, vehicle_name
-from agents.sets import build_sets
+from agents.playback_tracker import EpochSolver, TrackerOptions, epoch_problem
+from agents.playback_wire import HEARD_FIELDS, PlayKeys, decode_play, decode_track, encode_track, vehicle_name
 from agents.wire import Keys, WireError
 from anchors.initialisation import strongest_led
 from channel.network import Network
@@ -46,22 +45,34 @@ WAIT_TIMEOUT_S = 60.0  # a neighbour silent this long is a failure of the run, n
 RESEND_S = 0.1  # re-send period of the latest iterate (with the epoch's history) when nothing new went out
 
 
-def local_link_network(e: dict) -> tuple[Network, np.ndarray]:
+def local_link_network(e: dict, heard_back: list[tuple[int, np.ndarray]] = ()) -> tuple[Network, np.ndarray, dict]:
     """The links of one epoch input as a ``Network`` of this vehicle (local unit 0) and the
-    vehicles it hears (local 1.., by global index); returns it and their global indices."""
+    vehicles it hears (local 1.., by global index).
+
+    heard_back : (neighbour, links (n, HEARD_FIELDS)) pairs, this vehicle's LEDs into that
+    neighbour's PDs as the neighbour broadcast them; they come after the vehicle's own links.
+    Returns the network, the neighbours' global indices and per link ``rss``, ``sigma`` and
+    ``broadcast`` (a heard-back link).
+    """
     tx = e["tx"]
     neighbours = np.unique(tx[tx >= 0])
-    local_tx = np.where(tx >= 0, np.searchsorted(neighbours, tx) + 1, -1)
-    n = len(tx)
-    pd, em = e["pd"], e["em"]
+    local = lambda i: np.searchsorted(neighbours, i) + 1  # noqa: E731
+    back = np.vstack([np.zeros((0, HEARD_FIELDS))] + [h for _, h in heard_back])
+    back_rx = np.concatenate([np.zeros(0, np.intp)] + [np.full(len(h), local(i)) for i, h in heard_back])
+    pd = np.vstack([e["pd"], back[:, 1:8]])
+    em = np.vstack([e["em"], back[:, 8:16]])
+    n = len(pd)
     net = Network(
         unit_ids=tuple(["self"] + [vehicle_name(int(i)) for i in neighbours]),
-        emitter_ids=tuple(f"e{k}" for k in range(n)), emitter_unit=local_tx,
+        emitter_ids=tuple(f"e{k}" for k in range(n)),
+        emitter_unit=np.concatenate([np.where(tx >= 0, local(tx), -1), np.zeros(len(back), np.intp)]),
         emitter_offset=em[:, 0:3], emitter_normal=em[:, 3:6], emitter_power_w=em[:, 6], emitter_order=em[:, 7],
-        pd_unit=np.zeros(n, np.intp), pd_offset=pd[:, 0:3], pd_normal=pd[:, 3:6], pd_area_m2=pd[:, 6],
-        link_pd=np.arange(n), link_emitter=np.arange(n),
+        pd_unit=np.concatenate([np.zeros(len(tx), np.intp), back_rx]), pd_offset=pd[:, 0:3], pd_normal=pd[:, 3:6],
+        pd_area_m2=pd[:, 6], link_pd=np.arange(n), link_emitter=np.arange(n),
     )
-    return net, neighbours
+    links = {"rss": np.concatenate([e["rss"], back[:, 16]]), "sigma": np.concatenate([e["sigma"], back[:, 17]]),
+             "broadcast": np.arange(n) >= len(tx)}
+    return net, neighbours, links
 
 
 class PlaybackAgent:
@@ -77,6 +88,8 @@ class PlaybackAgent:
         self._inputs: asyncio.Queue[dict] = asyncio.Queue()
         self._iterates: dict[tuple[int, int], dict[int, np.ndarray | None]] = {}  # (epoch, vehicle) -> iter -> x
         self._final: dict[tuple[int, int], int] = {}  # (epoch, vehicle) -> its last iteration
+        self._heard: dict[tuple[int, int], np.ndarray] = {}  # (epoch, vehicle) -> the V2V links it heard
+        self._heard_out = np.zeros((0, HEARD_FIELDS))  # the V2V links this vehicle heard this epoch
         self._changed = asyncio.Event()
         self._subscribed: set[int] = set()
         self._played = -1  # the last epoch played
@@ -107,6 +120,7 @@ class PlaybackAgent:
         if m["history"] is not None:
             its.update(enumerate(m["history"]))
         its[m["iter"]] = m["x"]
+        self._heard[slot] = m["heard"]
         if m["final"]:
             self._final[slot] = m["iter"]
         self._changed.set()
@@ -136,7 +150,7 @@ class PlaybackAgent:
         if n == len(self._history):
             self._history.append(None if x is None else x.copy())
         self._final_now = final
-        self.bus.publish(self.play_keys.track(self.unit), encode_track(self.unit, epoch, n, x, final))
+        self.bus.publish(self.play_keys.track(self.unit), encode_track(self.unit, epoch, n, x, final, heard=self._heard_out))
         self.counters["sent"] += 1
         self._sent_since_tick = True
 
@@ -147,7 +161,7 @@ class PlaybackAgent:
             if self._history and not self._sent_since_tick:
                 n = len(self._history) - 1
                 self.bus.publish(self.play_keys.track(self.unit), encode_track(
-                    self.unit, self._played, n, self._history[-1], self._final_now, self._history))
+                    self.unit, self._played, n, self._history[-1], self._final_now, self._history, self._heard_out))
                 self.counters["sent"] += 1
             self._sent_since_tick = False
 
@@ -165,6 +179,7 @@ class PlaybackAgent:
                 for slot in [s for s in self._iterates if s[0] < e["epoch"]]:  # older epochs are done
                     self._iterates.pop(slot)
                     self._final.pop(slot, None)
+                    self._heard.pop(slot, None)
                 self._played, self._history = e["epoch"], []
                 await self._epoch(e)
         finally:
@@ -172,44 +187,44 @@ class PlaybackAgent:
 
     async def _epoch(self, e: dict) -> None:
         opts, k = self.options, e["epoch"]
-        net, neighbours = local_link_network(e)
+        net, neighbours, _ = local_link_network(e)
         for i in set(neighbours.tolist()) - self._subscribed:  # kept: a neighbour is likely heard again
             self._subscribed.add(i)
             self.bus.subscribe(self.play_keys.track(vehicle_name(i)), self._on_track)
-        rss, tx = e["rss"][None, :], e["tx"]
+        tx = e["tx"]
+        coop = tx >= 0  # the V2V links it heard, broadcast for their senders' refinement
+        self._heard_out = np.column_stack([tx, e["pd"], e["em"], e["rss"], e["sigma"]])[coop]
         new = False
         if self.estimate is not None:  # 1. prediction
             self.estimate = dead_reckon(self.estimate, np.float64(e["speed"]), np.float64(e["heading"]), e["dt"])
-        elif np.any(tx < 0):  # 2. first fix under the strongest anchor
-            self.estimate, new = strongest_led(net, rss, dim=2, room=np.zeros(3))[0, 0], True
-        self._publish(k, 0, self.estimate, final=self.estimate is None)
+        elif np.any(~coop):  # 2. first fix under the strongest anchor
+            self.estimate, new = strongest_led(net, e["rss"][None, :], dim=2, room=np.zeros(3))[0, 0], True
+        # x^(0) is nil at a first fix too: a start under a street light is not an estimate to cooperate with
+        x0 = None if new else self.estimate
+        self._publish(k, 0, x0, final=self.estimate is None)
         if self.estimate is None:
             return
-        keep, known = tx < 0, []
+        known: list[int] = []
         if opts.cooperative and len(neighbours):  # 3. neighbours without an estimate are left out
             await self._until(lambda: all(self._iterate(k, int(i), 0)[0] for i in neighbours), "x^(0) of neighbours")
             known = [int(i) for i in neighbours if self._iterate(k, int(i), 0)[1] is not None]
-            keep |= np.isin(tx, known)
-        if not keep.any():
-            self._publish(k, 0, self.estimate, final=True)
-            return
-        sub = net.subset_links(keep)
-        sets = build_sets(sub, rss[:, keep], heights=np.zeros(net.n_units), cooperative=opts.cooperative,
-                          eps=opts.epsilon)
+        back = [(i, h[h[:, 0] == self.index]) for i in known if (h := self._heard.get((k, i))) is not None]
+        net, neighbours, links = local_link_network(e, back)
         local = {i: 1 + int(np.searchsorted(neighbours, i)) for i in known}
-        z = np.zeros((1, net.n_units, 2))
-        z[0, 0] = self.estimate
-        lam = np.full((1, 1), opts.lambda0)
-        rows = np.array([0])
-        budget = opts.first_iterations if new else opts.iterations
-        for n in range(budget):
+        settled = np.zeros(net.n_units, bool)
+        settled[list(local.values())] = True
+        problem = epoch_problem(net, links["rss"], links["sigma"], settled, opts, broadcast=links["broadcast"])
+        if not problem.has_links[0]:
+            self._publish(k, 0, x0, final=True)
+            return
+        z = np.zeros((net.n_units, 2))
+        z[0] = self.estimate
+        solver = EpochSolver(problem, np.array([0]), z, np.array([new]), opts)
+        for n in range(solver.iterations):
             if known:  # the round barrier: every neighbour's x^(n)
                 await self._until(lambda: all(self._iterate(k, i, n)[0] for i in known), f"x^({n}) of neighbours")
                 for i in known:
-                    z[0, local[i]] = self._iterate(k, i, n)[1]
-            r = csgp_step(sets, rows, z[:, rows], sets.full_positions(z), lam, beta=opts.beta, xi=opts.xi)
-            ok = np.all(np.isfinite(r.x), axis=-1)
-            z[:, rows] = np.where(ok[..., None], r.x, z[:, rows])
-            lam = r.lam
-            self._publish(k, n + 1, z[0, 0], final=n + 1 == budget)
-        self.estimate = z[0, 0].copy()
+                    solver.z[0, local[i]] = self._iterate(k, i, n)[1]
+            solver.step(n)
+            self._publish(k, n + 1, solver.z[0, 0], final=n + 1 == solver.iterations)
+        self.estimate = solver.z[0, 0].copy()

@@ -3,14 +3,18 @@
 Keys (under ``vlpnet/<run>/``, vehicles named ``v<index>`` so that any trace id is a valid chunk):
 
 - ``play/<vehicle>`` (medium -> that vehicle only): one epoch's input ``{"v", "unit", "epoch", "dt",
-  "speed", "heading", "rss", "tx", "pd", "em"}``: its odometry, the RSS of the links into its PDs
-  and, per link, the hardware it knows (its own PD at its known heading: offset, normal, area;
-  the emitter: a street light's position or a neighbour's LED offset at that neighbour's heading,
+  "speed", "heading", "rss", "sigma", "tx", "pd", "em"}``: its odometry, the RSS of the links into
+  its PDs with the noise std it knows for each (its noise model at the measured power) and, per
+  link, the hardware it knows (its own PD at its known heading: offset, normal, area; the
+  emitter: a street light's position or a neighbour's LED offset at that neighbour's heading,
   normal, power, order; ``tx`` = -1 for an anchor, else the transmitting vehicle's index);
 - ``track/<vehicle>`` (agent -> neighbours and coordinator): ``{"v", "unit", "epoch", "iter", "x",
-  "final"}``, x = [x, y] or nil (no estimate yet); ``final`` marks the epoch's last iterate; a
-  re-sent message also carries ``history``, every iterate of the epoch so far (x^(0) .. x^(iter)),
-  so that a receiver that lost some, or subscribed late, finds the one it waits for.
+  "final", "heard"}``, x = [x, y] or nil (no estimate yet); ``final`` marks the epoch's last
+  iterate; ``heard`` is the V2V links the vehicle received this epoch, per link ``[tx, pd (7),
+  em (8), rss, sigma]`` flattened (``HEARD_FIELDS`` numbers), for their senders' refinement
+  (csgp-ml); a re-sent message also carries ``history``, every iterate of the epoch so far
+  (x^(0) .. x^(iter)), so that a receiver that lost some, or subscribed late, finds the one it
+  waits for.
 
 Decoders raise ``agents.wire.WireError`` for anything malformed (types, sizes, finite numbers,
 consistent lengths); receivers drop and count such messages.
@@ -27,9 +31,10 @@ from agents.wire import (
     pack, unpack,
 )
 
-__all__ = ["PlayKeys", "vehicle_name", "encode_play", "decode_play", "encode_track", "decode_track"]
+__all__ = ["PlayKeys", "vehicle_name", "encode_play", "decode_play", "encode_track", "decode_track", "HEARD_FIELDS"]
 
 _PD_FIELDS, _EM_FIELDS = 7, 8  # offset(3) normal(3) area ; offset(3) normal(3) power order
+HEARD_FIELDS = 1 + _PD_FIELDS + _EM_FIELDS + 2  # tx, pd, em, rss, sigma
 
 
 def vehicle_name(index: int) -> str:
@@ -51,10 +56,11 @@ class PlayKeys:
 
 
 def encode_play(unit: str, epoch: int, dt_s: float, speed_mps: float, heading_rad: float, rss: np.ndarray,
-                tx: np.ndarray, pd: np.ndarray, em: np.ndarray) -> bytes:
+                sigma: np.ndarray, tx: np.ndarray, pd: np.ndarray, em: np.ndarray) -> bytes:
     """One vehicle's epoch input; pd (links, 7), em (links, 8) as in the module docstring."""
     return pack({"v": SCHEMA_VERSION, "unit": unit, "epoch": int(epoch), "dt": float(dt_s), "speed": float(speed_mps),
                  "heading": float(heading_rad), "rss": np.asarray(rss, float).tolist(),
+                 "sigma": np.asarray(sigma, float).tolist(),
                  "tx": [int(t) for t in tx], "pd": np.asarray(pd, float).ravel().tolist(),
                  "em": np.asarray(em, float).ravel().tolist()})
 
@@ -71,13 +77,15 @@ def decode_play(payload: object, *, unit: str, n_vehicles: int) -> dict[str, Any
         raise WireError(f"tx: expected {n} vehicle indices in [-1, {n_vehicles})")
     pd = np.array(field_vec(m, "pd", _PD_FIELDS * n)).reshape(n, _PD_FIELDS)
     em = np.array(field_vec(m, "em", _EM_FIELDS * n)).reshape(n, _EM_FIELDS)
-    if np.any(pd[:, 6] <= 0) or np.any(em[:, 6] <= 0) or np.any(em[:, 7] < 0):
-        raise WireError("pd area and emitter power must be > 0, the Lambertian order >= 0")
+    sigma = np.array(field_vec(m, "sigma", n))
+    if np.any(pd[:, 6] <= 0) or np.any(em[:, 6] <= 0) or np.any(em[:, 7] < 0) or np.any(sigma <= 0):
+        raise WireError("pd area, emitter power and sigma must be > 0, the Lambertian order >= 0")
     dt = field_float(m, "dt")
     if dt < 0:
         raise WireError(f"dt: expected >= 0, got {dt}")
     return {"unit": unit, "epoch": field_int(m, "epoch"), "dt": dt, "speed": field_float(m, "speed"),
-            "heading": field_float(m, "heading"), "rss": rss, "tx": np.array(tx, dtype=np.intp).reshape(n),
+            "heading": field_float(m, "heading"), "rss": rss, "sigma": sigma,
+            "tx": np.array(tx, dtype=np.intp).reshape(n),
             "pd": pd, "em": em}
 
 
@@ -86,10 +94,12 @@ def _xy(x: np.ndarray | None) -> list[float] | None:
 
 
 def encode_track(unit: str, epoch: int, iteration: int, x: np.ndarray | None, final: bool,
-                 history: list[np.ndarray | None] | None = None) -> bytes:
-    """An agent's iterate x^(iteration) of ``epoch`` (None: no estimate), optionally its history."""
+                 history: list[np.ndarray | None] | None = None, heard: np.ndarray | None = None) -> bytes:
+    """An agent's iterate x^(iteration) of ``epoch`` (None: no estimate), optionally its history,
+    and the V2V links it heard, heard (links, HEARD_FIELDS) (None: none)."""
+    heard = np.zeros((0, HEARD_FIELDS)) if heard is None else np.asarray(heard, float)
     m = {"v": SCHEMA_VERSION, "unit": unit, "epoch": int(epoch), "iter": int(iteration), "x": _xy(x),
-         "final": bool(final)}
+         "final": bool(final), "heard": heard.ravel().tolist()}
     if history is not None:
         m["history"] = [_xy(h) for h in history]
     return pack(m)
@@ -110,5 +120,10 @@ def decode_track(payload: object, *, sender: str) -> dict[str, Any]:
         history = [None if h is None else np.array(field_vec({"h": h}, "h", 2)) for h in entries]
         if (history[-1] is None) != (x is None) or (x is not None and not np.array_equal(history[-1], x)):
             raise WireError("history: the last iterate is not x")
+    heard = np.array(field_vec(m, "heard", tuple(range(0, MAX_ITEMS, HEARD_FIELDS)))).reshape(-1, HEARD_FIELDS)
+    if np.any(heard[:, 0] != np.round(heard[:, 0])) or np.any(heard[:, 0] < 0):
+        raise WireError("heard: the first field of a link is the sending vehicle's index")
+    if np.any(heard[:, 7] <= 0) or np.any(heard[:, 14] <= 0) or np.any(heard[:, 15] < 0) or np.any(heard[:, 17] <= 0):
+        raise WireError("heard: pd area, emitter power and sigma must be > 0, the Lambertian order >= 0")
     return {"unit": sender, "epoch": field_int(m, "epoch"), "iter": n, "x": x, "final": field_bool(m, "final"),
-            "history": history}
+            "history": history, "heard": heard}

@@ -24,7 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.odometry import odometry_from_motion
-from agents.playback_engine import EpochInput, LocalPlaybackEngine, PlaybackEngine, TrackerOptions
+from agents.playback_engine import EpochInput, LocalPlaybackEngine, PlaybackEngine
+from agents.playback_tracker import TrackerOptions
 from channel.fleet_bounds import crlb_by_component
 from channel.links import link_gains
 from channel.measurements import draw_measurements
@@ -100,7 +101,8 @@ class Playback:
         noise = self.scenario.noise_model()
         t = s.tracking
         engines = [self.engine_factory(len(tr.vehicle_ids), TrackerOptions(
-            cooperative=m, iterations=t.iterations, first_iterations=t.first_iterations, lambda0=t.lambda0,
+            cooperative=m, algorithm=t.algorithm, iterations=t.iterations, first_iterations=t.first_iterations,
+            refine_rounds=t.refine_rounds, lambda0=t.lambda0,
             xi=t.xi, beta=t.beta, epsilon=t.epsilon)) for m in self.modes]
         try:
             for k in range(self.epochs_done, tr.n_epochs):
@@ -131,8 +133,9 @@ class Playback:
             speed_sigma_mps=s.tracking.speed_sigma_mps, heading_sigma_rad=math.radians(s.tracking.heading_sigma_deg))
         speed = np.where(np.isfinite(speed), speed, 0.0)
         heading = np.where(np.isfinite(heading), heading, 0.0)
+        known_sigma = noise.sigma_w(np.maximum(meas, 0.0))  # what each receiver knows of its noise
         epoch = EpochInput(epoch=k, time_s=float(tr.times_s[k]), dt_s=dt, network=net, measurements=meas,
-                           present=present, speed_mps=speed, heading_rad=heading)
+                           sigma_w=known_sigma, present=present, speed_mps=speed, heading_rad=heading)
         self.links_in[k] = np.bincount(net.link_rx_unit, minlength=net.n_units)
         self.coop_links_in[k] = np.bincount(net.link_rx_unit[net.link_is_coop], minlength=net.n_units)
         self.link_segments.append(np.stack([net.emitter_positions(truth)[net.link_emitter],

@@ -73,7 +73,7 @@ def playback_summary(pb: Playback, *, wall_s: float, fcd: str | None, engine: st
     simulated = float(tr.times_s[n - 1] - tr.times_s[0]) if n > 1 else 0.0
     out: dict[str, Any] = {
         "scenario": pb.scenario.name, "scenario_file": pb.scenario.source, "fcd": fcd,
-        "complete": n == tr.n_epochs, "seed": pb.seed, "engine": engine, "algorithm": "csgp",
+        "complete": n == tr.n_epochs, "seed": pb.seed, "engine": engine, "algorithm": pb.scenario.spec.tracking.algorithm,
         "epochs": n, "epochs_total": tr.n_epochs, "simulated_s": simulated, "vehicles": len(tr.vehicle_ids),
         "wall_s": wall_s, "epochs_per_s": n / wall_s if wall_s > 0 else None,
         "realtime_factor": simulated / wall_s if wall_s > 0 else None,
@@ -154,7 +154,8 @@ def write_playback_figures(pb: Playback, out_dir: Path) -> list[Path]:
     ax.set_yscale("log")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("planar position error (m)")
-    ax.set_title(f"{pb.scenario.name}: tracking error over time ({len(tr.vehicle_ids)} vehicles, CSGP)")
+    ax.set_title(f"{pb.scenario.name}: tracking error over time ({len(tr.vehicle_ids)} vehicles, "
+                 f"{pb.scenario.spec.tracking.algorithm})")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="upper right", ncols=2)
     paths.append(out_dir / "errors.png")

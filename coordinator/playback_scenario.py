@@ -7,7 +7,8 @@ trajectories come from (a built-in generator or a SUMO FCD trace). Sections:
     [scenario]          name, seed
     [noise]             model = "gaussian" (sigma_w) | "shot-thermal" | "outdoor" (shot-thermal
                         plus ambient_irradiance_w_m2 raising the background term)
-    [tracking]          cooperative, iterations per epoch, first_iterations, Armijo parameters,
+    [tracking]          cooperative, algorithm (csgp | csgp-ml), iterations per epoch, first_iterations,
+                        refine_rounds (csgp-ml), Armijo parameters,
                         odometry noise (speed_sigma_mps, heading_sigma_deg), outage_epochs
     [links]             range_m, blocking
     [[vehicle_types]]   id, length_m, width_m, height_m, lamp and PD parameters
@@ -74,11 +75,13 @@ class OutdoorNoiseSpec(ShotThermalNoiseSpec):
 
 
 class TrackingSpec(_Model):
-    """[tracking]: per-epoch CSGP budget, Armijo parameters and the vehicles' odometry noise."""
+    """[tracking]: the per-epoch algorithm and budget, Armijo parameters and the vehicles' odometry noise."""
 
     cooperative: bool = True
+    algorithm: Literal["csgp", "csgp-ml"] = "csgp-ml"  # csgp-ml: CSGP, then guarded ML refinement rounds
     iterations: Annotated[int, Field(ge=1, le=1000)] = 10  # CSGP iterations per epoch
     first_iterations: Annotated[int, Field(ge=1, le=10000)] = 200  # at a vehicle's first fix
+    refine_rounds: Annotated[int, Field(ge=1, le=100)] = 3  # csgp-ml: refinement rounds per epoch
     lambda0: _Positive = 1.0
     xi: Annotated[float, Field(gt=0, lt=1)] = 0.5
     beta: Annotated[float, Field(gt=0, lt=1)] = 1e-3
@@ -218,6 +221,12 @@ class PlaybackScenario:
     @property
     def name(self) -> str:
         return self.spec.scenario.name
+
+    def with_tracking(self, **changes: Any) -> "PlaybackScenario":
+        """A copy with these [tracking] keys replaced, validated like the file's."""
+        data = self.spec.model_dump()
+        data["tracking"].update(changes)
+        return playback_scenario_from_dict(data, source=self.source)
 
     @property
     def seed(self) -> int:

@@ -23,7 +23,8 @@ from collections.abc import Callable
 import numpy as np
 
 from agents.bus import ZenohBus, zenoh_config
-from agents.playback_engine import EpochInput, EpochOutput, TrackerOptions
+from agents.playback_engine import EpochInput, EpochOutput
+from agents.playback_tracker import TrackerOptions
 from agents.playback_runtime import PlaybackAgent
 from agents.playback_wire import PlayKeys, decode_track, encode_play, vehicle_name
 from agents.wire import Keys, WireError
@@ -163,13 +164,13 @@ class ZenohPlaybackEngine:
         pd = np.column_stack([net.pd_offset, net.pd_normal, net.pd_area_m2])[net.link_pd]
         em = np.column_stack([net.emitter_offset, net.emitter_normal, net.emitter_power_w,
                               net.emitter_order])[net.link_emitter]
-        rx, tx, rss = net.link_rx_unit, net.link_tx_unit, np.asarray(e.measurements, float)
+        rx, tx, rss, sigma = net.link_rx_unit, net.link_tx_unit, np.asarray(e.measurements, float), e.sigma_w
         order = np.argsort(rx, kind="stable")
         bounds = np.searchsorted(rx[order], np.arange(self.n_vehicles + 1))
         for j in vehicles:  # one message per vehicle: the loop is over recipients, not links
             links = order[bounds[j]:bounds[j + 1]]
             self.hub.publish(self.play_keys.play(vehicle_name(int(j))), encode_play(
-                vehicle_name(int(j)), e.epoch, e.dt_s, e.speed_mps[j], e.heading_rad[j], rss[links], tx[links],
+                vehicle_name(int(j)), e.epoch, e.dt_s, e.speed_mps[j], e.heading_rad[j], rss[links], sigma[links], tx[links],
                 pd[links], em[links]))
             self.messages["published"] += 1
 

@@ -19,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     play = sub.add_parser("play", help="vehicular playback: moving vehicles, street lights, SUMO traces",
                           description="Play a vehicular scenario (e.g. scenarios/highway.toml) epoch by epoch: "
                                       "vehicles move, links are recomputed, each vehicle tracks itself with "
-                                      "odometry and CSGP. Writes trace.csv, summary.json, errors.png, cdf.png "
+                                      "odometry and CSGP (or csgp-ml). Writes trace.csv, summary.json, errors.png, cdf.png "
                                       "and play.rrd to --out.")
     play.add_argument("scenario", help="playback scenario TOML file (scenarios/highway*.toml)")
     play.add_argument("--fcd", metavar="FILE", help="SUMO FCD trace (.xml or .csv) replacing the scenario's "
@@ -29,6 +29,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                            "vehicle, each with its own Zenoh session on loopback")
     play.add_argument("--no-coop", action="store_true",
                       help="non-cooperative only (V2I links); default: both modes, cooperative first")
+    play.add_argument("--algorithm", choices=("csgp", "csgp-ml"),
+                      help="per-epoch estimator: csgp (bounded CSGP iterations) or csgp-ml (CSGP, then guarded ML "
+                           "refinement rounds); default: the scenario's [tracking] algorithm")
     play.add_argument("--seed", type=int, help="root seed of the measurement and odometry streams "
                                                "(default: the scenario's)")
     play.add_argument("--epochs", type=int, help="play only the first N epochs")
@@ -49,6 +52,8 @@ def _cmd_play(args: argparse.Namespace, console: Console) -> int:
     if args.epochs is not None and args.epochs < 1:
         raise BadInput(f"--epochs must be >= 1, got {args.epochs}")
     scenario = load_playback_scenario(args.scenario)
+    if args.algorithm is not None:
+        scenario = scenario.with_tracking(algorithm=args.algorithm)
     trajectories = scenario.trajectories(args.fcd)
     if args.epochs is not None:
         trajectories = trajectories.take_epochs(args.epochs)

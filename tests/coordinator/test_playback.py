@@ -29,14 +29,24 @@ def _median(pb, track):
     return np.nanmedian(pb.errors(track))
 
 
+def _within_5crlb_shares(pb, track):
+    """Per vehicle with a fix: the share of its fixes with error <= 5x its CRLB."""
+    err = pb.errors(track)
+    return [np.mean(err[track.fix[:, j], j] <= CRLB_FACTOR * track.crlb_m[track.fix[:, j], j])
+            for j in range(err.shape[1]) if track.fix[:, j].any()]
+
+
 def test_playback_quick_cooperative_median_below_non_cooperative(highway):
-    pb = _play(highway, epochs=40)
+    """The first 10 s of the acceptance run (CI variant): the same claims on 100 epochs."""
+    pb = _play(highway, epochs=100)
     coop, noncoop = pb.tracks
     assert coop.cooperative and not noncoop.cooperative
     assert _median(pb, coop) < _median(pb, noncoop)
+    both = coop.fix & noncoop.fix  # the same vehicles and epochs: cooperation helps where both have a fix
+    assert np.median(pb.errors(coop)[both]) < 0.97 * np.median(pb.errors(noncoop)[both])
     # both modes saw the same medium: same links, same CRLB inputs; coop bounds are never worse
-    both = coop.fix & noncoop.fix
     assert np.all(coop.crlb_m[both] <= noncoop.crlb_m[both] * (1 + 1e-9))
+    assert min(_within_5crlb_shares(pb, coop)) >= 0.9
 
 
 def test_playback_vehicles_enter_and_leave_with_the_trace(highway):
@@ -53,17 +63,14 @@ def test_playback_vehicles_enter_and_leave_with_the_trace(highway):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not met: 49/50 vehicles within 5x CRLB on >= 90% of fixes (worst 89.6%, "
-                   "overall 93.7%); CSGP's set-theoretic fixed point under Gaussian noise, see the issue 6 report")
 def test_playback_highway_acceptance(highway):
     """Issue 6: coop median below non-coop; every vehicle within 5x its CRLB on >= 90% of its fixes."""
     pb = _play(highway)
     coop, noncoop = pb.tracks
     assert _median(pb, coop) < _median(pb, noncoop)
-    err = pb.errors(coop)
-    share = [np.mean(err[coop.fix[:, j], j] <= CRLB_FACTOR * coop.crlb_m[coop.fix[:, j], j])
-             for j in range(err.shape[1]) if coop.fix[:, j].any()]
-    assert min(share) >= 0.9, f"{sum(s >= 0.9 for s in share)}/{len(share)} vehicles, worst {min(share):.3f}"
+    for track in (coop, noncoop):
+        share = _within_5crlb_shares(pb, track)
+        assert min(share) >= 0.9, f"{sum(s >= 0.9 for s in share)}/{len(share)} vehicles, worst {min(share):.3f}"
 
 
 def test_playback_reports_vehicles_without_links_as_outages(highway):

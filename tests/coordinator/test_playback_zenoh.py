@@ -21,8 +21,10 @@ def short_highway():
     return load_playback_scenario(HIGHWAY), tr
 
 
-def test_zenoh_engine_trace_equals_local_engine(short_highway):
+@pytest.mark.parametrize("algorithm", ["csgp-ml", "csgp"])
+def test_zenoh_engine_trace_equals_local_engine(short_highway, algorithm):
     scenario, tr = short_highway
+    scenario = scenario.with_tracking(algorithm=algorithm)
     local = Playback(scenario, tr, modes=(True, False))
     local.run()
     zen = Playback(scenario, tr, modes=(True, False), engine_factory=zenoh_engine, engine_name="zenoh")
