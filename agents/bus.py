@@ -143,6 +143,9 @@ def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: S
 
     The lease (``transport/link/tx/lease``) bounds how long a frozen peer stays alive: 2 s makes a
     freeze visible in under 3 s (spec/zenoh_rerun_stack_notes.md, liveliness timings).
+    Shared memory is off: by default (zenoh 1.10) every session that sends a message above 3 KB
+    maps its own 16 MiB SHM pool, which took a 50-vehicle playback (one session per agent, the
+    resent iterate histories over 3 KB) from 0.12 to 1.5 GiB; our messages are small and a few.
     """
     import zenoh
 
@@ -154,6 +157,7 @@ def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: S
     c.insert_json5("connect/endpoints", json.dumps(list(connect)))
     c.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
     c.insert_json5("transport/link/tx/keep_alive", "4")
+    c.insert_json5("transport/shared_memory/enabled", "false")
     return c
 
 
