@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.text import Text
 
 from coordinator.cli_args import BadInput
+from coordinator.interrupts import terminate_as_interrupt
 from coordinator.commands import bench, bound, converge, generate, locate, node, play, reproduce, run, sweep
 from coordinator.scenario import ScenarioError
 
@@ -37,7 +38,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     console, err = Console(), Console(stderr=True)
     try:
-        return args.handler(args, console)
+        with terminate_as_interrupt():  # kill (SIGTERM) ends a command like Ctrl-C, output written
+            return args.handler(args, console)
     except (ScenarioError, BadInput) as exc:
         err.print(Text.assemble(("error: ", "bold red"), str(exc)), highlight=False, soft_wrap=True)
         return EXIT_BAD_INPUT

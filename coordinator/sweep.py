@@ -26,8 +26,7 @@ import signal
 import threading
 import time
 import zlib
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from coordinator.cli_args import BadInput
+from coordinator.interrupts import terminate_as_interrupt
 from coordinator.metrics import error_stats
 from coordinator.scenario import Scenario, ScenarioError, scenario_from_dict
 from coordinator.sweep_grid import grid_points
@@ -255,23 +255,6 @@ def _validate(plan: SweepPlan, tasks: list[SweepTask]) -> None:
             raise BadInput(f"sweep point {point}: {exc.field}: {exc.problem}") from None
 
 
-@contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM (kill) ends the sweep like Ctrl-C: finished rows are kept, nothing half-written."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def run_sweep(plan: SweepPlan, out_dir: Path, *, workers: int = 1,
               progress: Callable[[int, int], None] | None = None) -> SweepResult:
     """Run the rows of ``plan`` not yet in ``out_dir/results.csv`` and return every row.
@@ -302,7 +285,7 @@ def run_sweep(plan: SweepPlan, out_dir: Path, *, workers: int = 1,
             progress(finished, len(todo))
 
     try:
-        with _terminate_as_interrupt():
+        with terminate_as_interrupt():
             if progress is not None:
                 progress(0, len(todo))
             if workers == 1 or len(todo) <= 1:

@@ -2,6 +2,8 @@
 
 import csv
 import json
+import os
+import signal
 
 import pytest
 
@@ -106,12 +108,21 @@ def test_play_bad_scenario_exits_2(tmp_path, capsys):
     assert "vehicle_types[0].length_m: must be > 0" in capsys.readouterr().err
 
 
-def test_play_interrupted_writes_partial_output(small, tmp_path, monkeypatch):
+def _ctrl_c():
+    raise KeyboardInterrupt
+
+
+def _kill():
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+@pytest.mark.parametrize("stop", [_ctrl_c, _kill], ids=["ctrl-c", "sigterm"])
+def test_play_interrupted_writes_partial_output(small, tmp_path, monkeypatch, stop):
     real_epoch = Playback._epoch
 
     def stop_at_five(self, k, *args):
         if k == 5:
-            raise KeyboardInterrupt
+            stop()
         return real_epoch(self, k, *args)
 
     monkeypatch.setattr(Playback, "_epoch", stop_at_five)
