@@ -120,7 +120,8 @@ class PlaybackAgent:
         if m["history"] is not None:
             its.update(enumerate(m["history"]))
         its[m["iter"]] = m["x"]
-        self._heard[slot] = m["heard"]
+        if m["heard"] is not None:
+            self._heard[slot] = m["heard"]
         if m["final"]:
             self._final[slot] = m["iter"]
         self._changed.set()
@@ -150,7 +151,7 @@ class PlaybackAgent:
         if n == len(self._history):
             self._history.append(None if x is None else x.copy())
         self._final_now = final
-        self.bus.publish(self.play_keys.track(self.unit), encode_track(self.unit, epoch, n, x, final, heard=self._heard_out))
+        self.bus.publish(self.play_keys.track(self.unit), encode_track(self.unit, epoch, n, x, final, heard=self._heard_out if n == 0 else None))
         self.counters["sent"] += 1
         self._sent_since_tick = True
 

@@ -11,10 +11,10 @@ knows (``agents.playback_runtime``). Per epoch, after the odometry prediction:
    (``agents.algorithms.refine.refine_step``, one Gauss-Newton step on the vehicle's terms of
    eq. 5.9 per round, anchored at its CSGP estimate), synchronous like the CSGP steps.
 
-Why csgp-ml: CSGP's estimate is a point of the Lambertian sets, not the likelihood's maximum; on
-the highway its error/CRLB ratio has a 95th percentile of 5.6 and 1 vehicle in 50 exceeds 5x its
-CRLB on more than 10% of its fixes, where three refinement rounds bring the 95th percentile to
-2.0 and every vehicle within 5x on >= 96.9% (seed 1, docs/playback.md).
+Why csgp-ml: CSGP's estimate is a point of the Lambertian sets, not the likelihood's maximum. On
+the shipped highway (seed 1, docs/playback.md) cooperative CSGP has a median error of 8.8 cm
+and its worst vehicle stays within 5x its CRLB on only 89.6% of its fixes; three refinement
+rounds bring these to 4.3 cm and 96.8%.
 
 The refinement uses each V2V link at both of its ends (block-coordinate descent on the joint
 eq. 5.9): the receiving vehicle broadcasts the links it heard (RSS, sigma and hardware), and the

@@ -10,9 +10,9 @@ Keys (under ``vlpnet/<run>/``, vehicles named ``v<index>`` so that any trace id 
   normal, power, order; ``tx`` = -1 for an anchor, else the transmitting vehicle's index);
 - ``track/<vehicle>`` (agent -> neighbours and coordinator): ``{"v", "unit", "epoch", "iter", "x",
   "final", "heard"}``, x = [x, y] or nil (no estimate yet); ``final`` marks the epoch's last
-  iterate; ``heard`` is the V2V links the vehicle received this epoch, per link ``[tx, pd (7),
-  em (8), rss, sigma]`` flattened (``HEARD_FIELDS`` numbers), for their senders' refinement
-  (csgp-ml); a re-sent message also carries ``history``, every iterate of the epoch so far
+  iterate; ``heard`` (with x^(0) and in re-sends) is the V2V links the vehicle received this
+  epoch, per link ``[tx, pd (7), em (8), rss, sigma]`` flattened (``HEARD_FIELDS`` numbers), for
+  their senders' refinement (csgp-ml); a re-sent message also carries ``history``, every iterate of the epoch so far
   (x^(0) .. x^(iter)), so that a receiver that lost some, or subscribed late, finds the one it
   waits for.
 
@@ -95,11 +95,12 @@ def _xy(x: np.ndarray | None) -> list[float] | None:
 
 def encode_track(unit: str, epoch: int, iteration: int, x: np.ndarray | None, final: bool,
                  history: list[np.ndarray | None] | None = None, heard: np.ndarray | None = None) -> bytes:
-    """An agent's iterate x^(iteration) of ``epoch`` (None: no estimate), optionally its history,
-    and the V2V links it heard, heard (links, HEARD_FIELDS) (None: none)."""
-    heard = np.zeros((0, HEARD_FIELDS)) if heard is None else np.asarray(heard, float)
+    """An agent's iterate x^(iteration) of ``epoch`` (None: no estimate), optionally its history
+    and the V2V links it heard, heard (links, HEARD_FIELDS) (sent with x^(0) and the re-sends)."""
     m = {"v": SCHEMA_VERSION, "unit": unit, "epoch": int(epoch), "iter": int(iteration), "x": _xy(x),
-         "final": bool(final), "heard": heard.ravel().tolist()}
+         "final": bool(final)}
+    if heard is not None:
+        m["heard"] = np.asarray(heard, float).reshape(-1, HEARD_FIELDS).ravel().tolist()
     if history is not None:
         m["history"] = [_xy(h) for h in history]
     return pack(m)
@@ -120,10 +121,15 @@ def decode_track(payload: object, *, sender: str) -> dict[str, Any]:
         history = [None if h is None else np.array(field_vec({"h": h}, "h", 2)) for h in entries]
         if (history[-1] is None) != (x is None) or (x is not None and not np.array_equal(history[-1], x)):
             raise WireError("history: the last iterate is not x")
+    return {"unit": sender, "epoch": field_int(m, "epoch"), "iter": n, "x": x, "final": field_bool(m, "final"),
+            "history": history, "heard": _heard(m) if "heard" in m else None}
+
+
+def _heard(m: dict[str, Any]) -> np.ndarray:
+    """(links, HEARD_FIELDS) the validated V2V links of a track message."""
     heard = np.array(field_vec(m, "heard", tuple(range(0, MAX_ITEMS, HEARD_FIELDS)))).reshape(-1, HEARD_FIELDS)
     if np.any(heard[:, 0] != np.round(heard[:, 0])) or np.any(heard[:, 0] < 0):
         raise WireError("heard: the first field of a link is the sending vehicle's index")
     if np.any(heard[:, 7] <= 0) or np.any(heard[:, 14] <= 0) or np.any(heard[:, 15] < 0) or np.any(heard[:, 17] <= 0):
         raise WireError("heard: pd area, emitter power and sigma must be > 0, the Lambertian order >= 0")
-    return {"unit": sender, "epoch": field_int(m, "epoch"), "iter": n, "x": x, "final": field_bool(m, "final"),
-            "history": history, "heard": heard}
+    return heard

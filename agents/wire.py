@@ -26,6 +26,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import msgpack
+import numpy as np
 
 __all__ = [
     "WireError", "SCHEMA_VERSION", "Keys", "valid_id", "pack", "unpack",
@@ -161,6 +162,8 @@ def field_vec(m: Mapping[str, Any], key: str, n: int | tuple[int, ...] = 3) -> l
     lengths = (n,) if isinstance(n, int) else n
     if not isinstance(v, list) or len(v) not in lengths:
         raise WireError(f"{key}: expected a list of {' or '.join(map(str, lengths))} numbers")
+    if len(v) > 8 and all(type(c) is float for c in v) and np.isfinite(v).all():
+        return v  # the common case (msgpack floats), checked in one vectorised pass
     return [_finite(c, key) for c in v]
 
 

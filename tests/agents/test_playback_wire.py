@@ -59,7 +59,9 @@ def test_track_carries_the_heard_links_exactly():
     heard = np.vstack([_heard(), _heard(f0=2.0)])
     m = decode_track(encode_track("v1", 3, 0, np.array([1.0, 2.0]), False, heard=heard), sender="v1")
     np.testing.assert_array_equal(m["heard"], heard)
-    assert decode_track(encode_track("v1", 3, 0, None, False), sender="v1")["heard"].shape == (0, HEARD_FIELDS)
+    assert decode_track(encode_track("v1", 3, 0, None, False, heard=np.zeros((0, HEARD_FIELDS))),
+                        sender="v1")["heard"].shape == (0, HEARD_FIELDS)
+    assert decode_track(encode_track("v1", 3, 1, None, False), sender="v1")["heard"] is None  # iterates after x^(0)
 
 
 @pytest.mark.parametrize("payload", [
@@ -69,7 +71,6 @@ def test_track_carries_the_heard_links_exactly():
     encode_track("v2", 3, 0, None, False),  # names another sender
     msgpack.packb({"v": 1, "unit": "v1", "epoch": 3, "iter": 0, "x": [1.0], "final": False}),
     msgpack.packb({"v": 1, "unit": "v1", "epoch": 3, "iter": 0, "x": None, "final": "yes", "heard": []}),
-    msgpack.packb({"v": 1, "unit": "v1", "epoch": 3, "iter": 0, "x": None, "final": False}),  # no heard links
     msgpack.packb({"v": 1, "unit": "v1", "epoch": 3, "iter": 0, "x": None, "final": False, "heard": [1.0] * 17}),
     encode_track("v1", 3, 0, None, False, heard=_heard(f0=1.5)),  # not a vehicle index
     encode_track("v1", 3, 0, None, False, heard=_heard(f0=-1.0)),
