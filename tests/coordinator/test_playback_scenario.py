@@ -49,6 +49,8 @@ def test_playback_scenario_generators_use_default_type():
         (_with(links={"range_m": -1.0}), "links.range_m", "must be > 0"),
         (_with(links={"rnage_m": 1.0}), "links.rnage_m", "unknown key"),
         (_with(tracking={"iterations": 0}), "tracking.iterations", "must be >= 1"),
+        (_with(tracking={"algorithm": "mle"}), "tracking.algorithm", "must be 'csgp' or 'csgp-ml'"),
+        (_with(tracking={"refine_rounds": 0}), "tracking.refine_rounds", "must be >= 1"),
         (_with(vehicle_types=[{"id": "car"}, {"id": "car"}]), "vehicle_types[1].id", "duplicate vehicle type id"),
         (_with(vehicle_types=[{"id": "car", "length_m": math.nan}]), "vehicle_types[0].length_m", "finite"),
         (_with(trajectories={"generator": "fcd"}), "trajectories.fcd", "missing required key"),
@@ -69,3 +71,14 @@ def test_playback_scenario_fcd_error_names_file_and_line(tmp_path):
     sc = playback_scenario_from_dict(MINIMAL)
     with pytest.raises(ScenarioError, match=r"bad.xml: line 3: vehicle 'a' at t = 0 s has unknown vehicle type 'bus'"):
         sc.trajectories(bad)
+
+
+def test_with_tracking_replaces_keys_and_validates_like_the_file(repo_root):
+    sc = load_playback_scenario(repo_root / "scenarios" / "highway.toml")
+    assert sc.spec.tracking.algorithm == "csgp-ml"
+    plain = sc.with_tracking(algorithm="csgp", refine_rounds=5)
+    assert (plain.spec.tracking.algorithm, plain.spec.tracking.refine_rounds) == ("csgp", 5)
+    assert plain.spec.trajectories == sc.spec.trajectories and sc.spec.tracking.algorithm == "csgp-ml"
+    with pytest.raises(ScenarioError) as exc:
+        sc.with_tracking(iterations=0)
+    assert exc.value.field == "tracking.iterations" and "highway.toml" in str(exc.value)

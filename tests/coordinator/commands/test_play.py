@@ -72,6 +72,18 @@ def test_play_no_coop_plays_one_mode(small, tmp_path):
     assert list(s["modes"]) == ["non_cooperative"] and s["epochs"] == 3 and not (out / "play.rrd").exists()
 
 
+def test_play_algorithm_option_overrides_the_scenario(small, tmp_path):
+    traces = {}
+    for algorithm in (None, "csgp"):
+        out = tmp_path / str(algorithm)
+        extra = [] if algorithm is None else ["--algorithm", algorithm]
+        assert main(["play", str(small), "--out", str(out), "--quiet", "--no-recording", "--epochs", "6", *extra]) == 0
+        s = json.loads((out / "summary.json").read_text())
+        assert s["algorithm"] == (algorithm or "csgp-ml")
+        traces[algorithm] = (out / "trace.csv").read_text()
+    assert traces[None] != traces["csgp"]
+
+
 def test_play_same_seed_same_trace(small, tmp_path):
     for d in ("a", "b"):
         assert main(["play", str(small), "--out", str(tmp_path / d), "--quiet", "--no-recording", "--epochs", "4",
