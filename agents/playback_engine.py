@@ -23,7 +23,7 @@ stops agents as vehicles enter and leave (liveliness tokens show both).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -32,7 +32,7 @@ from agents.playback_tracker import EpochSolver, TrackerOptions, epoch_problem
 from anchors.initialisation import strongest_led
 from channel.network import Network
 
-__all__ = ["EpochInput", "EpochOutput", "PlaybackEngine", "LocalPlaybackEngine"]
+__all__ = ["EpochInput", "EpochOutput", "PlaybackEngine", "PlaybackError", "LocalPlaybackEngine"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,10 +68,18 @@ class EpochOutput:
     iterations: int
 
 
+class PlaybackError(RuntimeError):
+    """An engine could not finish an epoch (an agent failed or stayed silent); the message names it."""
+
+
 class PlaybackEngine(Protocol):
     """Runs the vehicles' agents; one call per epoch, in time order."""
 
     def step_epoch(self, epoch: EpochInput) -> EpochOutput: ...
+
+    def stats(self) -> dict[str, Any] | None:
+        """Message and membership counters of a distributed engine, None in-process."""
+        ...
 
     def close(self) -> None: ...
 
@@ -113,6 +121,9 @@ class LocalPlaybackEngine:
         self._estimate[rows] = solver.z[0, rows]
         n_iter = solver.iterations
         return EpochOutput(estimate=self._estimate.copy(), started=started, stopped=stopped, iterations=n_iter)
+
+    def stats(self) -> None:
+        return None  # no messages in-process
 
     def close(self) -> None:
         self._running[:] = False

@@ -84,7 +84,7 @@ class PlaybackAgent:
         self.play_keys = PlayKeys(self.keys.root)
         self.unit = vehicle_name(index)
         self.estimate: np.ndarray | None = None
-        self.counters = {"sent": 0, "received": 0, "invalid": 0}
+        self.counters = {"sent": 0, "received": 0, "invalid": 0, "send_failed": 0}
         self._inputs: asyncio.Queue[dict] = asyncio.Queue()
         self._iterates: dict[tuple[int, int], dict[int, np.ndarray | None]] = {}  # (epoch, vehicle) -> iter -> x
         self._final: dict[tuple[int, int], int] = {}  # (epoch, vehicle) -> its last iteration
@@ -156,14 +156,21 @@ class PlaybackAgent:
         self._sent_since_tick = True
 
     async def _resender(self) -> None:
-        """Every RESEND_S without a new iterate: the latest one again, with the epoch's history."""
+        """Every RESEND_S without a new iterate: the latest one again, with the epoch's history.
+
+        It must outlive any failed send (a congested or reconnecting session): a resender that
+        died silently would leave a lost iterate lost and its neighbours waiting."""
         while True:
             await asyncio.sleep(RESEND_S)
             if self._history and not self._sent_since_tick:
                 n = len(self._history) - 1
-                self.bus.publish(self.play_keys.track(self.unit), encode_track(
-                    self.unit, self._played, n, self._history[-1], self._final_now, self._history, self._heard_out))
-                self.counters["sent"] += 1
+                try:
+                    self.bus.publish(self.play_keys.track(self.unit), encode_track(
+                        self.unit, self._played, n, self._history[-1], self._final_now, self._history,
+                        self._heard_out))
+                    self.counters["sent"] += 1
+                except Exception:  # noqa: BLE001 - counted; the next tick tries again
+                    self.counters["send_failed"] += 1
             self._sent_since_tick = False
 
     # --- the run -------------------------------------------------------------------------------

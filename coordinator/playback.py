@@ -78,6 +78,7 @@ class Playback:
     weak: np.ndarray = field(init=False)  # (epochs,) links in view but below the detection threshold
     link_segments: list[np.ndarray] = field(init=False)  # per epoch (links, 2, 3) emitter -> PD, m
     epochs_done: int = field(init=False, default=0)
+    engine_stats: list[dict | None] = field(init=False, default_factory=list)  # per mode, from ``engine.stats()``
     started: int = field(init=False, default=0)
     stopped: int = field(init=False, default=0)
 
@@ -111,6 +112,7 @@ class Playback:
                 if progress is not None:
                     progress(k + 1, tr.n_epochs)
         finally:
+            self.engine_stats = [e.stats() for e in engines]
             for e in engines:
                 e.close()
 

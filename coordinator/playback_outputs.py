@@ -66,21 +66,29 @@ def _mode(pb: Playback, track: ModeTrack, n: int) -> dict[str, Any]:
             "outages": outages, "vehicles": vehicles}
 
 
-def playback_summary(pb: Playback, *, wall_s: float, fcd: str | None, engine: str = "local") -> dict[str, Any]:
+def _engine_stats(pb: Playback) -> dict[str, Any] | None:
+    """Per mode, the distributed engine's message and membership counters; None in-process."""
+    if not any(pb.engine_stats):
+        return None
+    return {("cooperative" if t.cooperative else "non_cooperative"): st for t, st in zip(pb.tracks, pb.engine_stats)}
+
+
+def playback_summary(pb: Playback, *, wall_s: float, fcd: str | None, engine: str = "local",
+                     error: str | None = None) -> dict[str, Any]:
     """summary.json: both modes side by side, the conditions met, and speed figures."""
     n, tr = pb.epochs_done, pb.trajectories
     modes = {("cooperative" if t.cooperative else "non_cooperative"): _mode(pb, t, n) for t in pb.tracks}
     simulated = float(tr.times_s[n - 1] - tr.times_s[0]) if n > 1 else 0.0
     out: dict[str, Any] = {
         "scenario": pb.scenario.name, "scenario_file": pb.scenario.source, "fcd": fcd,
-        "complete": n == tr.n_epochs, "seed": pb.seed, "engine": engine, "algorithm": pb.scenario.spec.tracking.algorithm,
+        "complete": n == tr.n_epochs and error is None, "error": error, "seed": pb.seed, "engine": engine, "algorithm": pb.scenario.spec.tracking.algorithm,
         "epochs": n, "epochs_total": tr.n_epochs, "simulated_s": simulated, "vehicles": len(tr.vehicle_ids),
         "wall_s": wall_s, "epochs_per_s": n / wall_s if wall_s > 0 else None,
         "realtime_factor": simulated / wall_s if wall_s > 0 else None,
         "modes": modes,
         "conditions": {"vehicles_started": pb.started, "vehicles_stopped": pb.stopped,
                        "links_blocked": int(pb.blocked[:n].sum()), "links_below_threshold": int(pb.weak[:n].sum())},
-        "messages": {"sent": 0, "received": 0, "dropped": 0},
+        "messages": _engine_stats(pb),
     }
     if len(pb.tracks) == 2:
         both = pb.tracks[0].fix[:n] & pb.tracks[1].fix[:n]

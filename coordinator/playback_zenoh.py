@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from agents.bus import ZenohBus, zenoh_config
-from agents.playback_engine import EpochInput, EpochOutput
+from agents.playback_engine import EpochInput, EpochOutput, PlaybackError
 from agents.playback_tracker import TrackerOptions
 from agents.playback_runtime import PlaybackAgent
 from agents.playback_wire import PlayKeys, decode_track, encode_play, vehicle_name
@@ -34,6 +34,10 @@ __all__ = ["ZenohPlaybackEngine", "zenoh_engine"]
 EPOCH_TIMEOUT_S = 120.0  # an epoch whose agents have not all answered by then fails with their names
 MEMBERSHIP_TIMEOUT_S = 20.0  # how long a token may take to appear or vanish
 RESEND_INPUT_S = 2.0  # inputs are re-sent to agents that have not answered after this long (agents skip repeats)
+# 100 sessions in one busy process can miss 2 s keep-alives and drop each other (a full highway
+# run stalled at epoch 578 of 601 under load). The engine owns its agents' tasks and sees them
+# fail directly, so a long lease costs nothing; stops are seen at once (tokens are undeclared).
+LEASE_MS = 10_000
 
 
 def zenoh_engine(n_vehicles: int, options: TrackerOptions) -> "ZenohPlaybackEngine":
@@ -44,7 +48,7 @@ def zenoh_engine(n_vehicles: int, options: TrackerOptions) -> "ZenohPlaybackEngi
 class ZenohPlaybackEngine:
     """Vehicles' agents as asyncio tasks over Zenoh; ``close()`` ends every task and session."""
 
-    def __init__(self, n_vehicles: int, options: TrackerOptions, *, lease_ms: int = 2000) -> None:
+    def __init__(self, n_vehicles: int, options: TrackerOptions, *, lease_ms: int = LEASE_MS) -> None:
         from coordinator.launch import free_loopback_endpoint
 
         self.n_vehicles, self.options, self.lease_ms = n_vehicles, options, lease_ms
@@ -57,7 +61,9 @@ class ZenohPlaybackEngine:
         self.alive: set[str] = set()
         self.tasks: dict[int, asyncio.Task] = {}
         self.messages = {"published": 0, "received": 0, "invalid": 0}
-        self.membership = {"started": 0, "stopped": 0, "stop_unobserved": 0}
+        self.membership = {"started": 0, "stopped": 0, "stop_unobserved": 0, "token_lost": 0}
+        self.agents: dict[int, PlaybackAgent] = {}
+        self._agent_totals = {"sent": 0, "received": 0, "invalid": 0, "send_failed": 0}  # agents that stopped
         self._finals: dict[int, tuple[np.ndarray | None, int]] = {}
         self._epoch = -1
         self._changed = asyncio.Event()
@@ -83,7 +89,10 @@ class ZenohPlaybackEngine:
             self._changed.set()
 
     def _on_alive(self, key: str, alive: bool) -> None:
-        (self.alive.add if alive else self.alive.discard)(Keys.last_chunk(key))
+        name = Keys.last_chunk(key)
+        if not alive and name in self.alive and name[1:].isdigit() and int(name[1:]) in self.tasks:
+            self.membership["token_lost"] += 1  # a running agent's session dropped (e.g. a missed lease)
+        (self.alive.add if alive else self.alive.discard)(name)
         self._changed.set()
 
     async def _until(self, ready: Callable[[], bool], timeout_s: float) -> bool:
@@ -94,7 +103,7 @@ class ZenohPlaybackEngine:
             if failed:
                 j, t = failed[0]
                 exc = None if t.cancelled() else t.exception()
-                raise RuntimeError(f"agent of vehicle {j} ended during the playback: {exc!r}")
+                raise PlaybackError(f"agent of vehicle {j} ended during the playback: {exc!r}")
             if self.loop.time() >= deadline:
                 return False
             self._changed.clear()
@@ -106,9 +115,12 @@ class ZenohPlaybackEngine:
     # --- membership ----------------------------------------------------------------------------
     async def _agent(self, index: int) -> None:
         bus = ZenohBus(zenoh_config(mode="client", connect=[self.endpoint], lease_ms=self.lease_ms), self.loop)
+        agent = self.agents[index] = PlaybackAgent(bus, self.run_id, index, self.n_vehicles, self.options)
         try:
-            await PlaybackAgent(bus, self.run_id, index, self.n_vehicles, self.options).run()
+            await agent.run()
         finally:
+            for k, v in self.agents.pop(index).counters.items():
+                self._agent_totals[k] += v
             await bus.aclose()
 
     async def _stop(self, indices: np.ndarray) -> None:
@@ -127,7 +139,7 @@ class ZenohPlaybackEngine:
             self.tasks[int(j)] = self.loop.create_task(self._agent(int(j)), name=f"vlpnet-play-{vehicle_name(int(j))}")
         names = {vehicle_name(int(j)) for j in indices}
         if not await self._until(lambda: names <= self.alive, MEMBERSHIP_TIMEOUT_S):
-            raise RuntimeError(f"agents {sorted(names - self.alive)} did not come up within {MEMBERSHIP_TIMEOUT_S:.0f} s")
+            raise PlaybackError(f"agents {sorted(names - self.alive)} did not come up within {MEMBERSHIP_TIMEOUT_S:.0f} s")
         self.membership["started"] += len(indices)
 
     # --- one epoch -----------------------------------------------------------------------------
@@ -146,7 +158,7 @@ class ZenohPlaybackEngine:
         deadline = self.loop.time() + EPOCH_TIMEOUT_S
         while len(missing):  # (re-)send the inputs of vehicles that have not answered yet
             if self.loop.time() >= deadline:
-                raise RuntimeError(f"epoch {e.epoch}: no estimate from vehicles {missing[:10].tolist()} "
+                raise PlaybackError(f"epoch {e.epoch}: no estimate from vehicles {missing[:10].tolist()} "
                                    f"within {EPOCH_TIMEOUT_S:.0f} s")
             self._publish_inputs(e, missing)
             await self._until(lambda: len(self._finals) == len(self.tasks), RESEND_INPUT_S)
@@ -173,6 +185,14 @@ class ZenohPlaybackEngine:
                 vehicle_name(int(j)), e.epoch, e.dt_s, e.speed_mps[j], e.heading_rad[j], rss[links], sigma[links], tx[links],
                 pd[links], em[links]))
             self.messages["published"] += 1
+
+    def stats(self) -> dict:
+        """The coordinator's and the agents' message counters and the membership changes seen."""
+        agents = dict(self._agent_totals)
+        for a in self.agents.values():
+            for k, v in a.counters.items():
+                agents[k] += v
+        return {"coordinator": dict(self.messages), "agents": agents, "membership": dict(self.membership)}
 
     def close(self) -> None:
         """Cancel every agent (their sessions close), then close the hub and the loop."""

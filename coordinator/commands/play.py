@@ -42,6 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_play(args: argparse.Namespace, console: Console) -> int:
+    from agents.playback_engine import PlaybackError
     from coordinator.playback import Playback
     from coordinator.playback_outputs import write_playback_figures, write_playback_summary, write_playback_trace
     from coordinator.playback_recording import write_playback_recording
@@ -70,15 +71,18 @@ def _cmd_play(args: argparse.Namespace, console: Console) -> int:
     show = not args.quiet and console.is_terminal
     label = f"{scenario.name}: {len(trajectories.vehicle_ids)} vehicles"
     t0 = time.perf_counter()
-    interrupted = False
+    interrupted, failure = False, None
     try:
         with progress_bar(console, show, label) as tick:
             pb.run(progress=tick)
     except KeyboardInterrupt:
         interrupted = True
+    except PlaybackError as exc:  # an agent failed or went silent: keep the epochs played, say which
+        failure = str(exc)
     finally:  # always write what there is
         wall = time.perf_counter() - t0
-        summary = write_playback_summary(pb, out / "summary.json", wall_s=wall, fcd=args.fcd, engine=args.engine)
+        summary = write_playback_summary(pb, out / "summary.json", wall_s=wall, fcd=args.fcd, engine=args.engine,
+                                         error=failure)
         write_playback_trace(pb, out / "trace.csv")
         write_playback_figures(pb, out)
         if not args.no_recording:
@@ -90,6 +94,10 @@ def _cmd_play(args: argparse.Namespace, console: Console) -> int:
     if interrupted:
         console.print("[yellow]interrupted: partial results written, summary marked incomplete[/]")
         return 130
+    if failure is not None:
+        Console(stderr=True).print(f"[bold red]error:[/] playback stopped after {pb.epochs_done} epochs: {failure} "
+                                   f"(partial results in {out})", highlight=False, soft_wrap=True)
+        return 1
     return 0
 
 

@@ -120,6 +120,26 @@ def test_play_bad_scenario_exits_2(tmp_path, capsys):
     assert "vehicle_types[0].length_m: must be > 0" in capsys.readouterr().err
 
 
+def test_play_engine_failure_exits_1_with_one_line_and_keeps_the_epochs_played(small, tmp_path, monkeypatch, capsys):
+    from agents.playback_engine import PlaybackError
+
+    real_epoch = Playback._epoch
+
+    def fail_at_four(self, k, *args):
+        if k == 4:
+            raise PlaybackError("epoch 4: no estimate from vehicles [2] within 120 s")
+        return real_epoch(self, k, *args)
+
+    monkeypatch.setattr(Playback, "_epoch", fail_at_four)
+    out = tmp_path / "o"
+    assert main(["play", str(small), "--out", str(out), "--quiet", "--no-recording"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: playback stopped after 4 epochs: epoch 4: no estimate") and "\n" not in err
+    s = json.loads((out / "summary.json").read_text())
+    assert not s["complete"] and s["epochs"] == 4 and "vehicles [2]" in s["error"]
+    assert {int(r["epoch"]) for r in _rows(out / "trace.csv")} == set(range(4))
+
+
 def _ctrl_c():
     raise KeyboardInterrupt
 
@@ -151,7 +171,12 @@ def test_play_engine_zenoh_writes_the_local_engines_trace(small, tmp_path):
         assert main(["play", str(small), "--engine", engine, "--epochs", "6", "--no-recording", "--quiet",
                      "--out", str(tmp_path / engine)]) == 0
     summary = json.loads((tmp_path / "zenoh" / "summary.json").read_text())
-    assert summary["engine"] == "zenoh" and summary["complete"]
+    assert summary["engine"] == "zenoh" and summary["complete"] and summary["error"] is None
+    for mode, counters in summary["messages"].items():  # the engines' own counters, per mode
+        assert counters["coordinator"]["published"] > 0 and counters["coordinator"]["invalid"] == 0
+        assert counters["agents"]["sent"] > 0 and counters["agents"]["invalid"] == 0
+        assert counters["membership"]["started"] > 0
+    assert json.loads((tmp_path / "local" / "summary.json").read_text())["messages"] is None
     rows = {e: list(csv.DictReader(open(tmp_path / e / "trace.csv"))) for e in ("local", "zenoh")}
     assert len(rows["zenoh"]) == len(rows["local"]) > 0
     for a, b in zip(rows["local"], rows["zenoh"]):
