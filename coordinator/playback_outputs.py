@@ -66,11 +66,18 @@ def _mode(pb: Playback, track: ModeTrack, n: int) -> dict[str, Any]:
             "outages": outages, "vehicles": vehicles}
 
 
-def _engine_stats(pb: Playback) -> dict[str, Any] | None:
-    """Per mode, the distributed engine's message and membership counters; None in-process."""
-    if not any(pb.engine_stats):
-        return None
-    return {("cooperative" if t.cooperative else "non_cooperative"): st for t, st in zip(pb.tracks, pb.engine_stats)}
+def _engine_stats(pb: Playback) -> dict[str, Any]:
+    """Messages of the run (DESIGN's sent / received / dropped; zero in-process), with the
+    distributed engine's own counters per mode under ``by_mode``."""
+    stats = {("cooperative" if t.cooperative else "non_cooperative"): st
+             for t, st in zip(pb.tracks, pb.engine_stats) if st is not None}
+    total = {"sent": 0, "received": 0, "dropped": 0}
+    for st in stats.values():
+        c, a = st["coordinator"], st["agents"]
+        total["sent"] += c["published"] + a["sent"]
+        total["received"] += c["received"] + a["received"]
+        total["dropped"] += c["invalid"] + a["invalid"] + a["send_failed"]
+    return {**total, "by_mode": stats} if stats else total
 
 
 def playback_summary(pb: Playback, *, wall_s: float, fcd: str | None, engine: str = "local",

@@ -172,11 +172,17 @@ def test_play_engine_zenoh_writes_the_local_engines_trace(small, tmp_path):
                      "--out", str(tmp_path / engine)]) == 0
     summary = json.loads((tmp_path / "zenoh" / "summary.json").read_text())
     assert summary["engine"] == "zenoh" and summary["complete"] and summary["error"] is None
-    for mode, counters in summary["messages"].items():  # the engines' own counters, per mode
+    messages = summary["messages"]
+    assert set(messages["by_mode"]) == {"cooperative", "non_cooperative"}
+    for counters in messages["by_mode"].values():  # the engines' own counters, per mode
         assert counters["coordinator"]["published"] > 0 and counters["coordinator"]["invalid"] == 0
         assert counters["agents"]["sent"] > 0 and counters["agents"]["invalid"] == 0
         assert counters["membership"]["started"] > 0
-    assert json.loads((tmp_path / "local" / "summary.json").read_text())["messages"] is None
+    assert messages["sent"] == sum(c["coordinator"]["published"] + c["agents"]["sent"]
+                                   for c in messages["by_mode"].values())
+    assert messages["received"] > 0 and messages["dropped"] == 0
+    local = json.loads((tmp_path / "local" / "summary.json").read_text())["messages"]
+    assert local == {"sent": 0, "received": 0, "dropped": 0}  # in-process: no messages
     rows = {e: list(csv.DictReader(open(tmp_path / e / "trace.csv"))) for e in ("local", "zenoh")}
     assert len(rows["zenoh"]) == len(rows["local"]) > 0
     for a, b in zip(rows["local"], rows["zenoh"]):
