@@ -6,6 +6,7 @@ nothing. Real-time factor = simulated seconds / wall seconds (> 1: faster than r
 CPU-time variant divides by this process's CPU time, which is what "one core" means on a
 machine shared with other jobs. The Zenoh engine (one asyncio agent and Zenoh session per
 vehicle, all in this process) runs the same playback; the suite plays it over fewer epochs.
+Peak RSS is this process's high-water mark after the run (the Zenoh run follows the local one).
 
     python -m benchmarks.playback_bench [--epochs N] [--both-modes] [--engine local|zenoh]
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import time
 from pathlib import Path
 
@@ -50,6 +52,7 @@ def run(args: argparse.Namespace | None = None) -> dict:
         "modes": len(pb.modes), "simulated_s": simulated, "wall_s": wall, "cpu_s": cpu,
         "epochs_per_s": pb.epochs_done / wall, "realtime_factor": simulated / wall,
         "realtime_factor_cpu": simulated / cpu if cpu > 0 else None,
+        "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,  # this process so far (Linux: KiB)
     }
 
 
@@ -67,12 +70,13 @@ def suite(console, *, trials=None, quick: bool = False) -> dict:
     local = runs["local"]
     table = Table(title=f"playback: {local['scenario']}, {local['vehicles']} vehicles, cooperative")
     for col in ("engine", "epochs", "simulated (s)", "wall (s)", "CPU (s)", "epochs/s", "real-time factor (wall)",
-                "(CPU)"):
+                "(CPU)", "peak RSS (MiB)"):
         table.add_column(col, justify="right")
     for name, f in runs.items():
         cpu_rtf = f["realtime_factor_cpu"]
         table.add_row(name, str(f["epochs"]), f"{f['simulated_s']:.1f}", f"{f['wall_s']:.1f}", f"{f['cpu_s']:.1f}",
-                      f"{f['epochs_per_s']:.1f}", f"{f['realtime_factor']:.2f}", "-" if cpu_rtf is None else f"{cpu_rtf:.2f}")
+                      f"{f['epochs_per_s']:.1f}", f"{f['realtime_factor']:.2f}", "-" if cpu_rtf is None else f"{cpu_rtf:.2f}",
+                      f"{f['peak_rss_mib']:.0f}")
     console.print(table)
     out = {f"playback_{k}": v for k, v in local.items() if k not in ("suite", "engine")}
     out.update({f"playback_zenoh_{k}": v for k, v in runs["zenoh"].items() if k not in ("suite", "engine", "scenario")})
