@@ -96,6 +96,7 @@ class PlaybackAgent:
         self._history: list[np.ndarray | None] = []  # this epoch's iterates so far
         self._final_now = False
         self._sent_since_tick = False
+        self.waiting: str | None = None  # what _until waits for
 
     # --- receiving -----------------------------------------------------------------------------
     def _on_play(self, key: str, payload: bytes) -> None:
@@ -139,6 +140,7 @@ class PlaybackAgent:
     async def _until(self, ready: Callable[[], bool], what: str) -> None:
         loop = asyncio.get_running_loop()
         deadline = loop.time() + WAIT_TIMEOUT_S
+        self.waiting = what
         while not ready():
             self._changed.clear()
             if loop.time() >= deadline:
@@ -146,6 +148,13 @@ class PlaybackAgent:
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(deadline - loop.time()):
                     await self._changed.wait()
+        self.waiting = None
+
+    def state(self) -> str:
+        """Where the agent is, for a stalled playback's error message."""
+        where = f"epoch {self._played}, x^({len(self._history) - 1}) sent" if self._history else f"epoch {self._played}"
+        return (f"{self.unit}: {where}{' (final)' if self._final_now else ''}, "
+                f"{'waiting for ' + self.waiting if self.waiting else 'idle'}, {self._inputs.qsize()} inputs queued")
 
     def _publish(self, epoch: int, n: int, x: np.ndarray | None, final: bool) -> None:
         if n == len(self._history):
@@ -214,7 +223,8 @@ class PlaybackAgent:
             return
         known: list[int] = []
         if opts.cooperative and len(neighbours):  # 3. neighbours without an estimate are left out
-            await self._until(lambda: all(self._iterate(k, int(i), 0)[0] for i in neighbours), "x^(0) of neighbours")
+            await self._until(lambda: all(self._iterate(k, int(i), 0)[0] for i in neighbours),
+                              f"x^(0) of {', '.join(vehicle_name(int(i)) for i in neighbours)}")
             known = [int(i) for i in neighbours if self._iterate(k, int(i), 0)[1] is not None]
         back = [(i, h[h[:, 0] == self.index]) for i in known if (h := self._heard.get((k, i))) is not None]
         net, neighbours, links = local_link_network(e, back)
@@ -230,7 +240,8 @@ class PlaybackAgent:
         solver = EpochSolver(problem, np.array([0]), z, np.array([new]), opts)
         for n in range(solver.iterations):
             if known:  # the round barrier: every neighbour's x^(n)
-                await self._until(lambda: all(self._iterate(k, i, n)[0] for i in known), f"x^({n}) of neighbours")
+                await self._until(lambda: all(self._iterate(k, i, n)[0] for i in known),
+                                  f"x^({n}) of {', '.join(vehicle_name(i) for i in known)}")
                 for i in known:
                     solver.z[0, local[i]] = self._iterate(k, i, n)[1]
             solver.step(n)

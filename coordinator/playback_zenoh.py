@@ -158,8 +158,9 @@ class ZenohPlaybackEngine:
         deadline = self.loop.time() + EPOCH_TIMEOUT_S
         while len(missing):  # (re-)send the inputs of vehicles that have not answered yet
             if self.loop.time() >= deadline:
+                states = "; ".join(self.agents[int(j)].state() for j in missing[:4] if int(j) in self.agents)
                 raise PlaybackError(f"epoch {e.epoch}: no estimate from vehicles {missing[:10].tolist()} "
-                                   f"within {EPOCH_TIMEOUT_S:.0f} s")
+                                   f"within {EPOCH_TIMEOUT_S:.0f} s ({states})")
             self._publish_inputs(e, missing)
             await self._until(lambda: len(self._finals) == len(self.tasks), RESEND_INPUT_S)
             missing = np.array(sorted(set(self.tasks) - set(self._finals)), dtype=np.intp)
