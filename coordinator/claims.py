@@ -7,8 +7,9 @@ JSON report; every module returns a list of ``Claim``.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
-__all__ = ["Claim"]
+__all__ = ["Claim", "figures_dir"]
 
 
 @dataclass(frozen=True)
@@ -23,3 +24,10 @@ class Claim:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+def figures_dir(out_dir: Path) -> Path:
+    """``out_dir/figures``, created: where a paper module writes the figures the report links."""
+    figures = Path(out_dir) / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    return figures

@@ -24,7 +24,7 @@ from anchors.estimators.spo_ipm import SpoInteriorPoint
 from channel.finite_differences import relative_jacobian_error
 from channel.pose import PoseModel, pose_gains, pose_jacobian, retract, rotation_errors
 from channel.pose_fisher import pose_crb
-from coordinator.claims import Claim
+from coordinator.claims import Claim, figures_dir
 from coordinator.locate_figures import write_convergence_figure
 from coordinator.pose_problem import pose_setup
 from coordinator.scenario import load_scenario
@@ -129,11 +129,8 @@ def _tick(progress, done, total):
 
 def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     """The claims of seed 001 with vlpnet's numbers; figures into ``out_dir/figures``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     size = _SIZES[bool(quick)]
-    figures = out_dir / "figures"  # where the report looks (coordinator.papers contract)
-    figures.mkdir(parents=True, exist_ok=True)
+    figures = figures_dir(out_dir)  # where the report looks (coordinator.papers contract)
     rng = np.random.default_rng(2020)
     model = receiver_model()
     steps, total = 0, 6

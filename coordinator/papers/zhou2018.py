@@ -25,7 +25,7 @@ from anchors.estimators.trilateration import Trilateration
 from channel.finite_differences import central_differences
 from channel.pointing import pointing_gains, pointing_jacobian
 from channel.pose_fisher import pointing_crb
-from coordinator.claims import Claim
+from coordinator.claims import Claim, figures_dir
 from coordinator.locate_figures import write_convergence_figure
 from coordinator.pose_problem import pose_setup
 from coordinator.scenario import load_scenario
@@ -113,11 +113,8 @@ def _fim_check(model) -> tuple[float, int, float]:
 
 def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     """The claims of seed 002 with vlpnet's numbers; figures into ``out_dir/figures``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     size = _SIZES[bool(quick)]
-    figures = out_dir / "figures"  # where the report looks (coordinator.papers contract)
-    figures.mkdir(parents=True, exist_ok=True)
+    figures = figures_dir(out_dir)  # where the report looks (coordinator.papers contract)
     rng = np.random.default_rng(2018)
     model = _model()
     found: list[Claim] = []
