@@ -28,7 +28,10 @@ LivenessHandler = Callable[[str, bool], None]
 class Bus(Protocol):
     """What a node needs from the network."""
 
-    def publish(self, key: str, payload: bytes) -> None: ...
+    def publish(self, key: str, payload: bytes, *, critical: bool = False) -> None:
+        """Send payload on key. A ``critical`` message (a control message a node cannot do
+        without, e.g. its epoch input) goes ahead of regular traffic and is never dropped for
+        congestion; regular messages may be, and their senders re-send."""
 
     def subscribe(self, key_expr: str, handler: MessageHandler) -> Callable[[], None]:
         """handler(key, payload) for every later sample on key_expr; returns the unsubscriber."""
@@ -91,8 +94,8 @@ class MemoryBus:
         self._tokens: set[str] = set()
         self.closed = False
 
-    def publish(self, key: str, payload: bytes) -> None:
-        if not self.closed:
+    def publish(self, key: str, payload: bytes, *, critical: bool = False) -> None:
+        if not self.closed:  # in memory nothing is dropped: critical or not, delivery is the same
             self.hub._deliver(key, bytes(payload))
 
     def subscribe(self, key_expr: str, handler: MessageHandler) -> Callable[[], None]:
@@ -172,15 +175,24 @@ class ZenohBus:
         self.session = zenoh.open(config)
         self._subscribers: list = []
         self._tokens: list = []
-        self._publishers: dict[str, object] = {}
+        self._publishers: dict[tuple[str, bool], object] = {}
         self.closed = False
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def publish(self, key: str, payload: bytes, *, critical: bool = False) -> None:
+        """Regular messages use Zenoh's defaults (priority DATA, congestion control DROP).
+
+        Critical ones go at priority DATA_HIGH, which has its own transmission queue on every
+        link, so a flood of regular messages towards a slow session cannot fill it, and with
+        congestion control BLOCK: a full queue delays them, it never drops them. Blocking is safe
+        here: ``put`` releases the GIL, and receiving needs nothing but the GIL
+        (``call_soon_threadsafe``)."""
         if self.closed:
             return
-        pub = self._publishers.get(key)
+        pub = self._publishers.get((key, critical))
         if pub is None:
-            pub = self._publishers[key] = self.session.declare_publisher(key)
+            z = self._zenoh
+            qos = {"priority": z.Priority.DATA_HIGH, "congestion_control": z.CongestionControl.BLOCK} if critical else {}
+            pub = self._publishers[(key, critical)] = self.session.declare_publisher(key, **qos)
         pub.put(payload)
 
     def _post(self, handler: Callable[..., None], *args: object) -> None:

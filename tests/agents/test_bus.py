@@ -69,3 +69,44 @@ async def test_zenoh_bus_router_and_clients_deliver_and_report_liveliness():
     finally:
         for bus in (b, a, hub):
             await bus.aclose()
+
+
+async def test_zenoh_critical_messages_reach_a_slow_subscriber_through_a_flood_that_drops_regular_ones():
+    """Why the playback's epoch inputs are critical: on a link congested by regular traffic Zenoh
+    drops regular messages (the default congestion control), inputs included; critical ones go in
+    their own priority queue and block instead of being dropped."""
+    import time
+
+    import zenoh
+
+    ep = free_loopback_endpoint()
+    hub = ZenohBus(zenoh_config(mode="router", listen=[ep]))
+    sender = ZenohBus(zenoh_config(mode="client", connect=[ep]))
+    slow = zenoh.open(zenoh_config(mode="client", connect=[ep]))
+    got = {"t/flood": 0, "t/input": 0}
+
+    def on_sample(sample) -> None:  # a receiver that cannot keep up: 0.5 ms per message
+        time.sleep(0.0005)
+        got[str(sample.key_expr)] += 1
+
+    sub = slow.declare_subscriber("t/*", zenoh.handlers.Callback(on_sample, indirect=False))
+    try:
+        async with asyncio.timeout(30):  # the subscription reaches the router some time after declare
+            while not got["t/input"]:
+                sender.publish("t/input", b"?", critical=True)
+                await asyncio.sleep(0.05)
+        got["t/input"] = 0
+        for i in range(20_000):
+            sender.publish("t/flood", bytes(2000))
+            if i % 200 == 0:
+                sender.publish("t/input", b"epoch", critical=True)
+        async with asyncio.timeout(60):
+            while got["t/input"] < 100:
+                await asyncio.sleep(0.05)
+        assert got["t/input"] == 100
+        assert got["t/flood"] < 20_000  # the link was congested: regular messages were dropped
+    finally:
+        sub.undeclare()
+        slow.close()
+        for bus in (sender, hub):
+            await bus.aclose()
