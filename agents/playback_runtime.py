@@ -15,10 +15,15 @@ Per epoch it does exactly what ``LocalPlaybackEngine`` does for its row:
    links. Synchronous schedule: x^(n+1) is computed once every neighbour's x^(n) is in (the round
    barrier); a neighbour whose budget is spent ("final") stays at its last iterate.
 
-It subscribes to a vehicle's iterates when it first hears that vehicle. While it waits, and once
-it is done with an epoch, it re-sends its latest iterate with the epoch's history every
-``RESEND_S``: a message lost under load, or sent before a new neighbour's subscription reached the
-router, costs time, never a different result. Inputs of an epoch already played are ignored.
+It subscribes to a vehicle's iterates when it hears that vehicle (a cooperative agent only: a
+non-cooperative one needs nobody's) and unsubscribes once it has not heard it for
+``KEEP_SUBSCRIPTION_EPOCHS``: on a highway every vehicle meets many others over a minute but hears
+fewer than one at a time, and iterates nobody uses are load on every link. When it has sent
+nothing new for ``RESEND_S`` it re-sends its latest iterate with the epoch's history, then again
+after twice as long, up to ``RESEND_MAX_S``: a message lost under load, or sent before a new
+neighbour's subscription reached the router, costs time, never a different result, and 50 agents
+idle at the end of an epoch do not flood the router at 10 Hz each. Inputs of an epoch already
+played are ignored.
 
 The task ends when it is cancelled (the vehicle left); the caller closes the bus.
 """
@@ -27,7 +32,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -39,10 +44,20 @@ from agents.wire import Keys, WireError
 from anchors.initialisation import strongest_led
 from channel.network import Network
 
-__all__ = ["PlaybackAgent", "local_link_network"]
+__all__ = ["PlaybackAgent", "local_link_network", "resend_delays"]
 
 WAIT_TIMEOUT_S = 60.0  # a neighbour silent this long is a failure of the run, not a hang
-RESEND_S = 0.1  # re-send period of the latest iterate (with the epoch's history) when nothing new went out
+RESEND_S = 0.1  # first re-send of the latest iterate (with the epoch's history) after nothing new went out
+RESEND_MAX_S = 1.6  # the re-send period doubles up to this while nothing new goes out
+KEEP_SUBSCRIPTION_EPOCHS = 10  # a neighbour's iterates stay subscribed this many epochs after it was last heard
+
+
+def resend_delays() -> Iterator[float]:
+    """The waits between re-sends of an unchanged iterate: RESEND_S, doubling, capped at RESEND_MAX_S."""
+    delay = RESEND_S
+    while True:
+        yield delay
+        delay = min(2 * delay, RESEND_MAX_S)
 
 
 def local_link_network(e: dict, heard_back: list[tuple[int, np.ndarray]] = ()) -> tuple[Network, np.ndarray, dict]:
@@ -91,11 +106,11 @@ class PlaybackAgent:
         self._heard: dict[tuple[int, int], np.ndarray] = {}  # (epoch, vehicle) -> the V2V links it heard
         self._heard_out = np.zeros((0, HEARD_FIELDS))  # the V2V links this vehicle heard this epoch
         self._changed = asyncio.Event()
-        self._subscribed: set[int] = set()
+        self._subscriptions: dict[int, tuple[Callable[[], None], int]] = {}  # vehicle -> (unsubscribe, epoch last heard)
         self._played = -1  # the last epoch played
         self._history: list[np.ndarray | None] = []  # this epoch's iterates so far
         self._final_now = False
-        self._sent_since_tick = False
+        self._fresh = asyncio.Event()  # a new iterate went out: the re-sender starts over
         self.waiting: str | None = None  # what _until waits for
 
     # --- receiving -----------------------------------------------------------------------------
@@ -162,25 +177,43 @@ class PlaybackAgent:
         self._final_now = final
         self.bus.publish(self.play_keys.track(self.unit), encode_track(self.unit, epoch, n, x, final, heard=self._heard_out if n == 0 else None))
         self.counters["sent"] += 1
-        self._sent_since_tick = True
+        self._fresh.set()
 
     async def _resender(self) -> None:
-        """Every RESEND_S without a new iterate: the latest one again, with the epoch's history.
+        """RESEND_S after the last new iterate, the latest one again with the epoch's history; then
+        at doubling intervals up to RESEND_MAX_S until a new iterate goes out.
 
         It must outlive any failed send (a congested or reconnecting session): a resender that
         died silently would leave a lost iterate lost and its neighbours waiting."""
+        delays = resend_delays()
         while True:
-            await asyncio.sleep(RESEND_S)
-            if self._history and not self._sent_since_tick:
+            self._fresh.clear()
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(next(delays)):
+                    await self._fresh.wait()
+            if self._fresh.is_set():
+                delays = resend_delays()
+            elif self._history:
                 n = len(self._history) - 1
                 try:
                     self.bus.publish(self.play_keys.track(self.unit), encode_track(
                         self.unit, self._played, n, self._history[-1], self._final_now, self._history,
                         self._heard_out))
                     self.counters["sent"] += 1
-                except Exception:  # noqa: BLE001 - counted; the next tick tries again
+                except Exception:  # noqa: BLE001 - counted; the next period tries again
                     self.counters["send_failed"] += 1
-            self._sent_since_tick = False
+
+    def _follow(self, epoch: int, heard: np.ndarray) -> None:
+        """Subscribe to the iterates of the vehicles heard in this epoch; drop those not heard for
+        more than KEEP_SUBSCRIPTION_EPOCHS (a short gap keeps the subscription: no churn)."""
+        for i in heard.tolist():
+            unsubscribe = self._subscriptions[i][0] if i in self._subscriptions else \
+                self.bus.subscribe(self.play_keys.track(vehicle_name(i)), self._on_track)
+            self._subscriptions[i] = (unsubscribe, epoch)
+        for i, (unsubscribe, last) in list(self._subscriptions.items()):
+            if epoch - last > KEEP_SUBSCRIPTION_EPOCHS:
+                unsubscribe()
+                del self._subscriptions[i]
 
     # --- the run -------------------------------------------------------------------------------
     async def run(self) -> None:
@@ -205,12 +238,12 @@ class PlaybackAgent:
     async def _epoch(self, e: dict) -> None:
         opts, k = self.options, e["epoch"]
         net, neighbours, _ = local_link_network(e)
-        for i in set(neighbours.tolist()) - self._subscribed:  # kept: a neighbour is likely heard again
-            self._subscribed.add(i)
-            self.bus.subscribe(self.play_keys.track(vehicle_name(i)), self._on_track)
         tx = e["tx"]
-        coop = tx >= 0  # the V2V links it heard, broadcast for their senders' refinement
-        self._heard_out = np.column_stack([tx, e["pd"], e["em"], e["rss"], e["sigma"]])[coop]
+        coop = tx >= 0
+        if opts.cooperative:
+            self._follow(k, neighbours)
+            # the V2V links it heard, broadcast for their senders' refinement
+            self._heard_out = np.column_stack([tx, e["pd"], e["em"], e["rss"], e["sigma"]])[coop]
         new = False
         if self.estimate is not None:  # 1. prediction
             self.estimate = dead_reckon(self.estimate, np.float64(e["speed"]), np.float64(e["heading"]), e["dt"])

@@ -81,3 +81,19 @@ def test_zenoh_engine_dead_agent_fails_naming_the_vehicle(short_highway):
     with pytest.raises(RuntimeError, match=r"agent of vehicle \d+ ended"):
         pb.run(progress=crash)
     assert pb.epochs_done == 3 and engines[0].closed and not engines[0].tasks
+
+
+def test_zenoh_engine_agents_subscribe_only_to_what_they_use(short_highway):
+    """Cooperative agents follow the vehicles they hear; non-cooperative ones receive no iterates."""
+    scenario, tr = short_highway
+    engines = []
+    followed = []  # per epoch, per mode: the subscriptions of all its agents
+
+    def look(k, n):
+        followed.append([sum(len(a._subscriptions) for a in e.agents.values()) for e in engines])
+
+    pb = Playback(scenario, tr.take_epochs(12), modes=(True, False), engine_factory=_recording_factory(engines))
+    pb.run(progress=look)
+    coop, non_coop = pb.engine_stats
+    assert any(coop for coop, _ in followed) and not any(non_coop for _, non_coop in followed)
+    assert coop["agents"]["received"] > 0 and non_coop["agents"]["received"] == 0
