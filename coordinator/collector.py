@@ -7,6 +7,8 @@ collector applies the stopping rule of the engine, sum_j ||x_j^(n+1) - x_j^(n)||
 are the units alive (liveliness) and ready; a member that dies mid-round is not waited for, and its
 estimate is held. The asynchronous schedule has no rounds: the run ends when every live member
 reports idle and no busy estimate has arrived for ``QUIET_S``, or all reached n_max.
+Specs and rounds go out once each, as critical messages (``Bus.publish(critical=True)``): Zenoh
+drops regular ones on a congested link, and a lost round would hang the barrier.
 """
 
 from __future__ import annotations
@@ -146,7 +148,7 @@ class Collector:
                 rec.downtime_s += now - rec._gone_at
                 rec._gone_at = None
                 rec.rejoined.append(mark)
-            self.bus.publish(self.keys.spec(rec.id), pack(self._spec_for(rec).to_wire()))
+            self.bus.publish(self.keys.spec(rec.id), pack(self._spec_for(rec).to_wire()), critical=True)
         elif not self.stopping:
             rec.ready = False
             rec._gone_at = now
@@ -213,7 +215,7 @@ class Collector:
         while True:
             self.round = n
             members = self.members()
-            self.bus.publish(self.keys.round, encode_round(n, members))
+            self.bus.publish(self.keys.round, encode_round(n, members), critical=True)
             await self.until(lambda: all(n + 1 in self.records[u].estimates or not self.records[u].alive
                                          for u in members))
             z_new = z.copy()
@@ -240,7 +242,7 @@ class Collector:
                                  progress: Callable[[int, list[str]], None] | None = None) -> RoundsResult:
         """Start the gossip and wait until every live member is idle (or at n_max)."""
         self.round = 0
-        self.bus.publish(self.keys.round, encode_round(0, self.members()))
+        self.bus.publish(self.keys.round, encode_round(0, self.members()), critical=True)
 
         def finished() -> bool:
             live = [self.records[u] for u in self.members()]

@@ -183,7 +183,7 @@ async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress:
             for t in (driver, stopper, *faults.restarts):
                 t.cancel()
             collector.stopping = True
-            hub.publish(keys.stop, encode_stop(stop_reason))
+            hub.publish(keys.stop, encode_stop(stop_reason), critical=True)
             live = [u for u in collector.units if collector.records[u].alive]
             hurry = stop_reason == "interrupted"  # SIGINT: every process must be gone within 5 s
             await collector.until(lambda: all(collector.records[u].counters.get("reports") for u in live),

@@ -52,7 +52,7 @@ async def _medium(bus: Bus, keys: Keys, medium: Medium) -> None:
     bus.declare_token(keys.alive("medium", "medium"))
 
     def send(unit: str, epoch: int, meas: tuple[list[str], list[float]]) -> None:
-        bus.publish(keys.meas(unit), encode_meas(unit, epoch, *meas))
+        bus.publish(keys.meas(unit), encode_meas(unit, epoch, *meas), critical=True)
 
     await medium.serve(requests, send)
 

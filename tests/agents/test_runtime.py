@@ -1,12 +1,13 @@
 """Agents on a MemoryBus: scripted messages in, estimates out; whole runs equal the local engine."""
 
 import asyncio
+from collections import defaultdict
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from agents.bus import MemoryHub
+from agents.bus import MemoryBus, MemoryHub, key_matches
 from agents.runtime import Agent
 from agents.wire import Keys, decode_est, encode_beacon, encode_est, encode_meas, encode_round, encode_stop, pack
 from anchors.node import beacons_of
@@ -26,19 +27,39 @@ def _scenario(**over):
     return sc.with_overrides(over) if over else sc
 
 
-async def _memory_run(sc, timeout_s=60.0):
-    """Medium, beacons, agents and collector on one MemoryHub; returns (collector, result)."""
+class RecordingBus(MemoryBus):
+    """A MemoryBus that notes (key, critical) of everything it publishes."""
+
+    def __init__(self, hub: MemoryHub) -> None:
+        super().__init__(hub)
+        self.sent: list[tuple[str, bool]] = []
+
+    def publish(self, key: str, payload: bytes, *, critical: bool = False) -> None:
+        self.sent.append((key, critical))
+        super().publish(key, payload, critical=critical)
+
+
+async def _memory_run(sc, timeout_s=60.0, buses=None):
+    """Medium, beacons, agents and collector on one MemoryHub; returns (collector, result).
+    With a ``buses`` list every node gets a RecordingBus, appended to it."""
     hub, keys = MemoryHub(), Keys(RUN)
+
+    def bus():
+        if buses is None:
+            return hub.bus()
+        buses.append(RecordingBus(hub))
+        return buses[-1]
+
     x0 = run_local(sc).init[0]
     specs = agent_specs(sc, x0, algorithm=sc.algorithm.name, cooperative=True, seed=sc.seed)
-    collector = Collector(hub.bus(), keys, specs, x0)
+    collector = Collector(bus(), keys, specs, x0)
     collector.attach()
     async with asyncio.timeout(timeout_s), asyncio.TaskGroup() as tg:
-        tg.create_task(run_node("medium", hub.bus(), RUN, Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed)))
+        tg.create_task(run_node("medium", bus(), RUN, Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed)))
         for b in beacons_of(sc.network()):
-            tg.create_task(run_node("anchor", hub.bus(), RUN, b))
+            tg.create_task(run_node("anchor", bus(), RUN, b))
         for u in specs:
-            tg.create_task(run_node("agent", hub.bus(), RUN, u))
+            tg.create_task(run_node("agent", bus(), RUN, u))
         assert await collector.wait_ready(10.0) == []
 
         async def nothing(n):
@@ -84,6 +105,21 @@ async def test_memory_run_equals_local_engine(schedule):
     assert hist.shape == loc.result.history[:, 0].shape
     assert_allclose(hist, loc.result.history[:, 0], rtol=0, atol=1e-9)
     assert r.converged == bool(loc.result.converged[0])
+
+
+async def test_specs_rounds_and_measurements_are_critical_messages():
+    """Each goes out once: a copy dropped for congestion would leave an agent or the barrier waiting.
+    Estimates and beacons are repeated, so they stay regular."""
+    sc = _scenario(**{"algorithm.schedule": "synchronous", "algorithm.max_iterations": 5})
+    buses = []
+    await _memory_run(sc, buses=buses)
+    keys = Keys(RUN)
+    kinds = {"spec": keys.spec(), "meas": keys.meas(), "round": keys.round, "est": keys.est(), "anchor": keys.anchor()}
+    critical = defaultdict(set)
+    for key, c in (sent for b in buses for sent in b.sent):
+        critical[next((k for k, expr in kinds.items() if key_matches(expr, key)), "other")].add(c)
+    assert critical["spec"] == critical["meas"] == critical["round"] == {True}
+    assert critical["est"] == critical["anchor"] == {False}
 
 
 async def test_memory_run_asynchronous_converges_near_the_gauss_seidel_result():
