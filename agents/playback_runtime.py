@@ -106,7 +106,8 @@ class PlaybackAgent:
         self._heard: dict[tuple[int, int], np.ndarray] = {}  # (epoch, vehicle) -> the V2V links it heard
         self._heard_out = np.zeros((0, HEARD_FIELDS))  # the V2V links this vehicle heard this epoch
         self._changed = asyncio.Event()
-        self._subscriptions: dict[int, tuple[Callable[[], None], int]] = {}  # vehicle -> (unsubscribe, epoch last heard)
+        self._subscriptions: dict[int, Callable[[], None]] = {}  # vehicle -> its unsubscriber
+        self._last_heard: dict[int, int] = {}  # vehicle -> the last epoch it was heard
         self._played = -1  # the last epoch played
         self._history: list[np.ndarray | None] = []  # this epoch's iterates so far
         self._final_now = False
@@ -207,13 +208,12 @@ class PlaybackAgent:
         """Subscribe to the iterates of the vehicles heard in this epoch; drop those not heard for
         more than KEEP_SUBSCRIPTION_EPOCHS (a short gap keeps the subscription: no churn)."""
         for i in heard.tolist():
-            unsubscribe = self._subscriptions[i][0] if i in self._subscriptions else \
-                self.bus.subscribe(self.play_keys.track(vehicle_name(i)), self._on_track)
-            self._subscriptions[i] = (unsubscribe, epoch)
-        for i, (unsubscribe, last) in list(self._subscriptions.items()):
-            if epoch - last > KEEP_SUBSCRIPTION_EPOCHS:
-                unsubscribe()
-                del self._subscriptions[i]
+            if i not in self._subscriptions:
+                self._subscriptions[i] = self.bus.subscribe(self.play_keys.track(vehicle_name(i)), self._on_track)
+            self._last_heard[i] = epoch
+        for i in [i for i, last in self._last_heard.items() if epoch - last > KEEP_SUBSCRIPTION_EPOCHS]:
+            self._subscriptions.pop(i)()
+            del self._last_heard[i]
 
     # --- the run -------------------------------------------------------------------------------
     async def run(self) -> None:

@@ -12,9 +12,9 @@ Keys (under ``vlpnet/<run>/``, vehicles named ``v<index>`` so that any trace id 
   "final", "heard"}``, x = [x, y] or nil (no estimate yet); ``final`` marks the epoch's last
   iterate; ``heard`` (with x^(0) and in re-sends) is the V2V links the vehicle received this
   epoch, per link ``[tx, pd (7), em (8), rss, sigma]`` flattened (``HEARD_FIELDS`` numbers), for
-  their senders' refinement (csgp-ml); a re-sent message also carries ``history``, every iterate of the epoch so far
-  (x^(0) .. x^(iter)), so that a receiver that lost some, or subscribed late, finds the one it
-  waits for.
+  their senders' refinement (csgp-ml); a re-sent message also carries ``history``, every iterate
+  of the epoch so far (x^(0) .. x^(iter)), so that a receiver that lost some, or subscribed late,
+  finds the one it waits for.
 
 Decoders raise ``agents.wire.WireError`` for anything malformed (types, sizes, finite numbers,
 consistent lengths); receivers drop and count such messages.

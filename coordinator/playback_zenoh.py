@@ -8,7 +8,8 @@ watches the liveliness tokens ``alive/agent/<vehicle>``: an agent gets its first
 token is seen, and its stop counts once the token is gone. Per epoch the medium publishes each
 running vehicle only its own measurements, odometry and link hardware (``play/<vehicle>``) as a
 critical message (ahead of the iterates, never dropped for congestion: a lost input leaves an
-agent idle, and its re-sends would compete with every agent's iterates), and the epoch ends when every running agent has published its final iterate (``track/<vehicle>``).
+agent idle, and its re-sends would compete with every agent's iterates), and the epoch ends
+when every running agent has published its final iterate (``track/<vehicle>``).
 
 ``step_epoch`` is synchronous (the ``PlaybackEngine`` protocol): the engine owns an event loop
 and runs it for the duration of each epoch; Zenoh callbacks queued in between are delivered then.
@@ -35,8 +36,9 @@ __all__ = ["ZenohPlaybackEngine", "zenoh_engine"]
 EPOCH_TIMEOUT_S = 120.0  # an epoch whose agents have not all answered by then fails with their names
 MEMBERSHIP_TIMEOUT_S = 20.0  # how long a token may take to appear or vanish
 RESEND_INPUT_S = 2.0  # inputs are re-sent to agents that have not answered after this long (agents skip repeats)
-# 100 sessions in one busy process can miss 2 s keep-alives and drop each other. The engine owns its agents' tasks and sees them
-# fail directly, so a long lease costs nothing; stops are seen at once (tokens are undeclared).
+# 100 sessions in one busy process can miss 2 s keep-alives and drop each other. The engine owns
+# its agents' tasks and sees them fail directly, so a long lease costs nothing; stops are seen at
+# once (tokens are undeclared).
 LEASE_MS = 10_000
 
 
