@@ -2,7 +2,7 @@
 Lambertian order, so that agents learn the ceiling geometry from the network, not from a file.
 
 Transport-free: ``beacon_loop`` calls ``send`` with the beacon every ``period_s``; the coordinator
-binds it to the bus (``agents.wire.encode_beacon``).
+binds it to the bus (``agents.net.wire.encode_beacon``).
 """
 
 from __future__ import annotations

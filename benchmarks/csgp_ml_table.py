@@ -5,7 +5,7 @@ on the same measurements as CSGP (one ``run_local``, whose extras hold the CSGP 
 numbers come from the cache that ``benchmarks/mle_reference.py`` fills (blank where a point is not
 cached). Writes a CSV and prints a markdown table. Usage:
 
-    .venv/bin/python benchmarks/csgp_ml_table.py --seeds 1,2 --out docs/csgp-ml-table.csv
+    .venv/bin/python -m benchmarks.csgp_ml_table --seeds 1,2 --out docs/csgp-ml-table.csv
 """
 
 from __future__ import annotations
@@ -18,8 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from mle_reference import POWERS_W, point_key, point_scenario  # noqa: E402
+from benchmarks.mle_reference import POWERS_W, point_key, point_scenario
 
 COLUMNS = ("noise", "seed", "power_w", "cooperative", "trials", "csgp_rmse_m", "csgp_ml_rmse_m", "mle_rmse_m",
            "crlb_rmse_m", "ratio_to_best", "ratio_to_crlb", "accepted_fraction", "rounds_mean", "wall_s")
@@ -31,7 +30,7 @@ def _rmse(errors: np.ndarray) -> float:
 
 def point(noise: str, power_w: float, cooperative: bool, seed: int, trials: int, cache: Path) -> dict:
     """One row of the table."""
-    from coordinator.runner import RunSpec, bounds, run_local
+    from coordinator.run.runner import RunSpec, bounds, run_local
 
     sc = point_scenario(noise, power_w)
     out = run_local(sc, RunSpec(algorithm="csgp-ml", cooperative=cooperative, trials=trials, seed=seed,

@@ -19,7 +19,7 @@ import sys
 from rich.console import Console
 from rich.table import Table
 
-from coordinator.cli_args import fmt, progress_bar
+from coordinator.cli.args import fmt, progress_bar
 
 __all__ = ["run"]
 

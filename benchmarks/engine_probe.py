@@ -15,13 +15,13 @@ import tracemalloc
 
 import numpy as np
 
-from agents.engine import EngineOptions, run_engine
+from agents.batched.engine import EngineOptions, run_engine
 from agents.sets import build_sets
 from anchors.initialisation import closest_connected_led
 from channel.measurements import draw_measurements
-from coordinator.cli_args import DEFAULT_SCENARIO
-from coordinator.runner import ESTIMATORS, Problem
-from coordinator.scenario import load_scenario
+from coordinator.scenario.shipped import DEFAULT_SCENARIO
+from coordinator.run.runner import ESTIMATORS, Problem
+from coordinator.scenario.model import load_scenario
 
 __all__ = ["measure"]
 

@@ -1,6 +1,6 @@
 """Multistart-MLE reference points for the csgp-ml table, cached on disk (the MLE is the slow part).
 
-Each point (noise, ceiling power, cooperation, seed) runs ``coordinator.runner.run_local`` with the
+Each point (noise, ceiling power, cooperation, seed) runs ``coordinator.run.runner.run_local`` with the
 MLE on the default scenario and writes ``<cache>/<key>.npz`` (estimates and errors) atomically, so
 an interrupted run keeps its finished points and a rerun skips them. Usage:
 
@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from coordinator.scenario.shipped import SCENARIOS_DIR
 
 POWERS_W = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)  # thesis Fig. 5.5 sweep of P_c
 MLE_STARTS = {"gaussian": 100, "exponential": 25}  # spec §7: 100 starts (Gaussian), 25 (exponential)
@@ -27,9 +28,9 @@ def point_key(noise: str, power_w: float, cooperative: bool, seed: int, trials: 
 
 def point_scenario(noise: str, power_w: float, *, mle_starts: int | None = None):
     """The default (thesis Fig. 5.2) scenario at ceiling power ``power_w`` with ``noise``."""
-    from coordinator.scenario import load_scenario
+    from coordinator.scenario.model import load_scenario
 
-    base = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "keskin2018.toml")
+    base = load_scenario(SCENARIOS_DIR / "keskin2018.toml")
     overrides = {"anchors.*.power_w": power_w, "noise.model": noise}
     if mle_starts is not None:
         overrides["algorithm.mle_starts"] = mle_starts
@@ -37,7 +38,7 @@ def point_scenario(noise: str, power_w: float, *, mle_starts: int | None = None)
 
 
 def _run(task: tuple[str, float, bool, int, int, str]) -> str:
-    from coordinator.runner import RunSpec, run_local
+    from coordinator.run.runner import RunSpec, run_local
 
     noise, power, coop, seed, trials, cache = task
     path = Path(cache) / f"{point_key(noise, power, coop, seed, trials)}.npz"

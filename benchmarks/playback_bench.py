@@ -19,12 +19,13 @@ import resource
 import time
 from pathlib import Path
 
-from coordinator.playback import Playback
-from coordinator.playback_scenario import load_playback_scenario
+from coordinator.playback.loop import Playback
+from coordinator.playback.scenario import load_playback_scenario
+from coordinator.scenario.shipped import SCENARIOS_DIR
 
 __all__ = ["run", "suite", "main"]
 
-SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "highway.toml"
+SCENARIO = SCENARIOS_DIR / "highway.toml"
 ZENOH_EPOCHS = 100  # the suite's Zenoh playback: the first 10 s (a full 60 s takes minutes there)
 
 
@@ -39,7 +40,7 @@ def run(args: argparse.Namespace | None = None) -> dict:
         tr = tr.take_epochs(epochs)
     factory = {}
     if engine == "zenoh":
-        from coordinator.playback_zenoh import zenoh_engine
+        from coordinator.playback.zenoh_engine import zenoh_engine
 
         factory = {"engine_factory": zenoh_engine, "engine_name": "zenoh"}
     pb = Playback(scenario, tr, modes=(True, False) if both else (True,), **factory)

@@ -1,12 +1,12 @@
 """The "runtime" benchmark suite: the distributed runtime against the in-process engine.
 
-For each N (agents) on a generated grid scenario (``coordinator.grid_scenario``: a grid of ceiling
+For each N (agents) on a generated grid scenario (``coordinator.scenario.grid``: a grid of ceiling
 LEDs, units at random, each hearing its k = 4 nearest neighbours), synchronous schedule, a fixed
 number of rounds: rounds per second, per-round latency (median, p99), messages and estimate bytes
 per agent per round, and the peak RSS. Engines: Zenoh in tasks (N = 2, 20, 100, 200), Zenoh in
 processes (N = 2, 20), and the local engine (every N); plus the ratio zenoh/local of the median
 round latency. Every configuration runs in a fresh interpreter so that its peak memory is its own.
-Figures are printed and returned, never asserted. Register it as ``SUITES["runtime"] = runtime_bench.run``.
+Figures are printed and returned, never asserted. It is registered as the ``runtime`` entry point of ``vlpnet.bench`` in pyproject.toml.
 
     python -m benchmarks.runtime_bench [--quick] [--json FILE]
 """
@@ -38,8 +38,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _scenario(units: int, rounds: int):
-    from coordinator.grid_scenario import grid_scenario
-    from coordinator.scenario import scenario_from_dict
+    from coordinator.scenario.grid import grid_scenario
+    from coordinator.scenario.model import scenario_from_dict
 
     data = grid_scenario(units, k=min(4, units - 1), seed=1, schedule="synchronous", max_iterations=rounds)
     data["algorithm"]["delta"] = 5e-324  # run every round: no early stop
@@ -59,18 +59,18 @@ def _latencies(stamps: list[float]) -> dict[str, float]:
 
 def measure_one(engine: str, units: int, rounds: int) -> dict[str, Any]:
     """One configuration in this interpreter: engine "local", "tasks" or "processes"."""
-    from agents.wire import encode_est
+    from agents.net.wire import encode_est
 
     sc = _scenario(units, rounds)
     stamps: list[float] = []
     out: dict[str, Any] = {"engine": engine, "units": units}
     start = time.perf_counter()
     if engine == "local":
-        from coordinator.runner import RunSpec, run_local
+        from coordinator.run.runner import RunSpec, run_local
 
         run_local(sc, RunSpec(record_history=False), progress=lambda n, total: stamps.append(time.perf_counter()))
     else:
-        from coordinator.launch import LaunchOptions, run_distributed
+        from coordinator.distributed.launch import LaunchOptions, run_distributed
 
         dist = run_distributed(sc, options=LaunchOptions(processes=engine == "processes", timeout_s=1800,
                                                          ready_timeout_s=900),

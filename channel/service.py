@@ -3,7 +3,7 @@
 It draws every link's RSS for an epoch (``channel.measurements.draw_measurements``, the same
 streams as the in-process engine) and hands each unit only its own links, named
 "<pd id>.<emitter id>". It is transport-free: the coordinator binds ``serve`` to the bus (keys
-and message encoding live in ``agents.wire``, above this layer).
+and message encoding live in ``agents.net.wire``, above this layer).
 """
 
 from __future__ import annotations

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from channel.network import Network
+from coordinator.scenario.shipped import SCENARIOS_DIR
 
 
 @pytest.fixture
@@ -25,25 +26,25 @@ def repo_root() -> Path:
 @pytest.fixture(scope="session")
 def shen_setup():
     """The seed 001 scenario (7-PD receiver, 48 LEDs) as a pose problem with its truth."""
-    from coordinator.pose_problem import pose_setup
-    from coordinator.scenario import load_scenario
+    from coordinator.scenario.pose_problem import pose_setup
+    from coordinator.scenario.model import load_scenario
 
-    return pose_setup(load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "shen2020.toml"))
+    return pose_setup(load_scenario(SCENARIOS_DIR / "shen2020.toml"))
 
 
 @pytest.fixture(scope="session")
 def zhou_setup():
     """The seed 002 scenario (one PD, 81 LEDs) as a pose problem with its truth."""
-    from coordinator.pose_problem import pose_setup
-    from coordinator.scenario import load_scenario
+    from coordinator.scenario.pose_problem import pose_setup
+    from coordinator.scenario.model import load_scenario
 
-    return pose_setup(load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "zhou2018.toml"))
+    return pose_setup(load_scenario(SCENARIOS_DIR / "zhou2018.toml"))
 
 
 @pytest.fixture
 def thesis(repo_root):
     """The default scenario (thesis Fig. 5.2 network, P_c = P_v = 1 W, Gaussian sigma 1.336e-8 W)."""
-    from coordinator.scenario import load_scenario
+    from coordinator.scenario.model import load_scenario
 
     return load_scenario(repo_root / "scenarios" / "keskin2018.toml")
 

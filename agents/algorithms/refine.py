@@ -22,7 +22,7 @@ In the first round a unit may first jump to the best point of a grid over the ro
 (agents/algorithms/grid_start.py) where that beats its CSGP estimate. The guard
 (agents/algorithms/refine_guard.py) then accepts the round's result or puts the unit back on mu.
 The unit broadcasts its estimate and cov = F_j^-1 at it. Everything is batched over (trials, rows): one code path
-serves one agent (rows = [j], trials = 1) and the Monte Carlo driver (agents/refinement.py).
+serves one agent (rows = [j], trials = 1) and the Monte Carlo driver (agents/batched/refinement.py).
 """
 
 from __future__ import annotations

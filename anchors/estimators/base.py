@@ -11,7 +11,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from channel.pose import PoseModel
+from channel.pose.receiver import PoseModel
 
 __all__ = ["Status", "STATUS_MESSAGES", "EstimateResult", "PoseProblem", "PoseEstimator"]
 
@@ -80,7 +80,7 @@ class PoseProblem:
 
     Attributes
     ----------
-    model : ``channel.pose.PoseModel``, the receiver (body frame) and the LEDs it may hear.
+    model : ``channel.pose.receiver.PoseModel``, the receiver (body frame) and the LEDs it may hear.
     observed : (pds, leds) bool, the links that are measured (all pairs in seed 001, the lit set
         Omega_R in seed 002).
     sigma_w : W, the noise std of every measurement (known to the estimator).

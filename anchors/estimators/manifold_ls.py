@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from anchors.estimators.base import PoseProblem, Status
-from channel.pose import pose_gains, pose_jacobian, retract
+from channel.pose.receiver import pose_gains, pose_jacobian, retract
 
 __all__ = ["cost", "stacked_jacobian", "line_search", "cap_rotation", "gauss_newton", "GaussNewtonPath"]
 

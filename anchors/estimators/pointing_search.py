@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from anchors.estimators.base import EstimateResult, PoseProblem, Status
 from anchors.estimators.pose_result import UP, flag_degenerate, pose_result
-from channel.pointing import check_pointing_model, pointing_gains
+from channel.pose.pointing import check_pointing_model, pointing_gains
 
 __all__ = ["log_likelihood", "project", "random_states", "rotation_to", "pointing_estimate", "check_problem"]
 

@@ -27,7 +27,7 @@ from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem, 
 from anchors.estimators.manifold_ls import cost, line_search, stacked_jacobian
 from anchors.estimators.pose_result import flag_degenerate, pose_result
 from anchors.estimators.spo_starts import keep_better, starts
-from channel.pose import retract
+from channel.pose.receiver import retract
 
 __all__ = ["SpoInteriorPoint"]
 

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from agents.playback_engine import EpochInput
+from agents.playback.engine import EpochInput
 from channel.links import link_gains
-from channel.road import street_lights
-from channel.vehicle_links import epoch_network
-from channel.vehicles import Fleet, standard_vehicle
+from channel.vehicular.road import street_lights
+from channel.vehicular.links import epoch_network
+from channel.vehicular.vehicles import Fleet, standard_vehicle
 
 
 @pytest.fixture

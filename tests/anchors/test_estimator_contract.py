@@ -7,7 +7,7 @@ import pytest
 
 from anchors.estimators.base import EstimateResult, PoseProblem, Status
 from anchors.estimators.registry import ESTIMATES_ORIENTATION, POINTING_MODEL, POSE_ESTIMATORS
-from channel.pose import pose_gains, rotation_errors
+from channel.pose.receiver import pose_gains, rotation_errors
 
 # noiseless tolerance (m, rad): exact for the deterministic solvers; the DLT with centroid ceiling
 # points is coarse even without noise (spec seed001 §4.3: 0.35-2.6 m); the searches reach their

@@ -3,8 +3,8 @@
 import asyncio
 
 from anchors.node import beacon_loop, beacons_of
-from coordinator.cli_args import DEFAULT_SCENARIO
-from coordinator.scenario import load_scenario
+from coordinator.scenario.shipped import DEFAULT_SCENARIO
+from coordinator.scenario.model import load_scenario
 
 
 def test_beacons_of_lists_every_anchor_with_its_geometry():

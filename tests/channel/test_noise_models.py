@@ -156,7 +156,7 @@ def test_mismatch_random_order_matches_lambertian_law(rng):
 
 def test_mismatch_keeps_base_noise_streams(repo_root):
     """Measurements with mismatch minus their true gains are the Gaussian model's noise, draw for draw."""
-    from coordinator.scenario import load_scenario
+    from coordinator.scenario.model import load_scenario
 
     sc = load_scenario(repo_root / "scenarios" / "keskin2018.toml")
     net, truth = sc.network(), sc.truth
@@ -178,7 +178,7 @@ def test_mismatch_keeps_base_noise_streams(repo_root):
 ], ids=lambda m: m.name)
 def test_new_models_trial_t_is_draw_t(model, repo_root):
     """A run with more trials extends a shorter one (each link its own stream, trial t = draw t)."""
-    from coordinator.scenario import load_scenario
+    from coordinator.scenario.model import load_scenario
 
     sc = load_scenario(repo_root / "scenarios" / "keskin2018.toml")
     short = draw_measurements(sc.network(), sc.truth, model, seed=9, trials=20)
@@ -194,7 +194,7 @@ def test_new_models_trial_t_is_draw_t(model, repo_root):
 def test_fisher_information_weights_each_link_by_its_own_sigma(repo_root):
     """eq. 5.12: J(sigma) = sum_k J_k / sigma_k^2, J_k the unit-sigma information of link k alone."""
     from channel.fisher import fisher_information
-    from coordinator.scenario import load_scenario
+    from coordinator.scenario.model import load_scenario
 
     sc = load_scenario(repo_root / "scenarios" / "keskin2018.toml")
     net, truth = sc.network(), sc.truth
@@ -208,8 +208,8 @@ def test_fisher_information_weights_each_link_by_its_own_sigma(repo_root):
 
 def test_scenario_bounds_use_shot_thermal_sigma_at_true_alpha(repo_root):
     from channel.fisher import crlb_per_unit
-    from coordinator.runner import bounds
-    from coordinator.scenario import load_scenario, scenario_from_dict
+    from coordinator.run.runner import bounds
+    from coordinator.scenario.model import load_scenario, scenario_from_dict
 
     base = load_scenario(repo_root / "scenarios" / "keskin2018.toml")
     raw = {**base.raw, "noise": {"model": "shot-thermal", "background_current_a": 0.0, "temperature_k": 1.0}}

@@ -7,8 +7,8 @@ from numpy.testing import assert_array_equal
 
 from channel.measurements import draw_measurements
 from channel.service import Medium
-from coordinator.cli_args import DEFAULT_SCENARIO
-from coordinator.scenario import load_scenario
+from coordinator.scenario.shipped import DEFAULT_SCENARIO
+from coordinator.scenario.model import load_scenario
 
 
 def test_medium_gives_each_unit_its_links_of_the_engine_draw():

@@ -3,8 +3,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from agents.algorithms.refine import RefineOptions, _gauss_newton, local_covariance, nonlinearity, refine_step
-from agents.csgp_ml import refine_csgp
-from agents.engine import EngineOptions, run_engine
+from agents.batched.csgp_ml import refine_csgp
+from agents.batched.engine import EngineOptions, run_engine
 from agents.sets import build_sets, with_heights
 from agents.unit_links import build_unit_links, link_values
 from anchors.initialisation import closest_connected_led

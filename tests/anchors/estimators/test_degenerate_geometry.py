@@ -7,7 +7,7 @@ import pytest
 
 from anchors.estimators.base import Status
 from anchors.estimators.registry import POINTING_MODEL, POSE_ESTIMATORS
-from channel.pose import pose_gains
+from channel.pose.receiver import pose_gains
 
 FAST = {"pass": {"iterations": 5}, "pso": {"iterations": 5}, "sa": {"iterations": 5}, "grid": {"n_xy": 4, "n_z": 2, "n_u": 4},
         "spo-ipm": {"max_outer": 3, "max_inner": 5}}

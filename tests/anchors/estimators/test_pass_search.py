@@ -6,7 +6,7 @@ import pytest
 from anchors.estimators.annealing import SimulatedAnnealing
 from anchors.estimators.pass_search import Pass, acceptance_probability, detection_directions
 from anchors.estimators.pso import ParticleSwarm
-from coordinator.papers.zhou2018 import _model, _run
+from coordinator.studies.reproduce.papers.zhou2018 import _model, _run
 
 
 def test_detection_points_lie_on_a_circle_normal_to_u(rng):

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from anchors.estimators.base import Status
 from anchors.estimators.spo_dlt import SpoDlt, dlt_pose
-from channel.pose import pose_gains
+from channel.pose.receiver import pose_gains
 
 
 def _exact_ceiling_points(model, r, R, ceiling):

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from anchors.estimators.spo_ipm import SpoInteriorPoint
-from channel.pose import pose_gains, rotation_errors
-from channel.pose_fisher import pose_crb
-from coordinator.papers.shen2020 import _problem, path_poses, receiver_model
+from channel.pose.receiver import pose_gains, rotation_errors
+from channel.pose.bounds import pose_crb
+from coordinator.studies.reproduce.papers.shen2020 import _problem, path_poses, receiver_model
 
 
 def _efficiency(r, R, trials, seed):

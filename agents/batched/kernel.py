@@ -1,0 +1,319 @@
+"""One engine iteration of CSGP or CCGP for every running trial, compiled with numba.
+
+This is the scalar form of what agents.batched.engine does with the step functions of
+agents/algorithms (Alg. 2 projection, the local view, Alg. 3 and the updates of Algs. 4-5): the
+same operations in the same order, one trial at a time, without temporaries. The step functions
+stay the readable reference (and the code the distributed agents run); this kernel is only a
+faster way to evaluate them over many Monte Carlo trials. tests/agents/batched/test_kernel.py holds it
+to the step functions and to golden numbers to <= 1e-12 m.
+
+Why numba (profile in the speed report): the numpy engine spends its time in ~150 small array
+operations per unit update (einsum over axes of length 2-3, gathers of the pending Armijo pairs,
+boolean masks), so at 10^4 trials it is bound by temporaries, not arithmetic.
+
+Formulas, per function f of unit j at the point p = [x, h_j] (2-D) or p = x (3-D):
+    g = c0 - (y - p).n_R / (||p - y||^k + eps)                              (eqs. 5.36 / 5.39)
+    grad g = n_R / D + k u r^(k-2) (p - y) / D^2                            (spec §3.3, eq. 5.96)
+    G_f^lambda(x) = x - lambda f+ grad f / ||grad f||^2                     (eq. 5.40)
+    halfspace projection P_H(z) = z - max(0, a.z - b) a / ||a||^2           (eq. 5.44)
+
+[choice] Alg. 2 sweeps stop per unit when that unit moved less than the tolerance; the batched
+``project_halfspaces`` stops when every row of the batch has. The two agree whenever at most one
+halfspace is violated (always, in the thesis network).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from agents.algorithms.armijo import MAX_BACKTRACKS
+
+__all__ = ["fused_iteration", "project_unit", "HALFSPACE_TOL", "HALFSPACE_SWEEPS", "OMEGA_TOL_M"]
+
+HALFSPACE_TOL = 1e-12  # as agents.projector.project_halfspaces (squared movement per sweep)
+HALFSPACE_SWEEPS = 100  # idem, the sweep cap
+OMEGA_TOL_M = 1e-12  # as agents.sets: Omega_f membership tolerance (m)
+
+# The helpers are inlined into one compiled loop and run without numba's reference counting:
+# counting every array argument of every inlined call cost 60% of the time (perf, see the speed
+# report). Nothing below allocates; fused_iteration allocates the scratch buffers once per call.
+_inner = njit(cache=True, inline="always", _nrt=False)
+
+
+@njit(cache=True)
+def project_unit(z: np.ndarray, a: np.ndarray, b: np.ndarray, j: int) -> np.ndarray:
+    """Alg. 2 for unit j: cyclic projections of z (dim,) onto {a[j, f].z <= b[j, f]} (eqs. 5.42-5.44).
+
+    a : (units, funcs, dim); b : (units, funcs), inf marks no halfspace. Returns a new (dim,).
+    """
+    out = z.copy()
+    _project(a, b, j, out)
+    return out
+
+
+@_inner
+def _project(a, b, j, out):
+    """Alg. 2 in place on out (dim,) for the halfspaces a[j], b[j] of unit j (eqs. 5.42-5.44)."""
+    dim, funcs = out.shape[0], a.shape[1]
+    violated = False
+    for f in range(funcs):
+        norm2, dot = 0.0, 0.0
+        for d in range(dim):
+            norm2 += a[j, f, d] * a[j, f, d]
+            dot += out[d] * a[j, f, d]
+        if math.isfinite(b[j, f]) and norm2 > 0.0 and dot - b[j, f] > 0.0:
+            violated = True
+    if not violated:  # the usual case: the point is inside every halfspace
+        return
+    s0, s1, s2 = 0.0, 0.0, 0.0
+    for _ in range(HALFSPACE_SWEEPS):
+        s0, s1 = out[0], out[1]
+        if dim == 3:
+            s2 = out[2]
+        for f in range(funcs):
+            norm2, dot = 0.0, 0.0
+            for d in range(dim):
+                norm2 += a[j, f, d] * a[j, f, d]
+                dot += out[d] * a[j, f, d]
+            if not (math.isfinite(b[j, f]) and norm2 > 0.0):
+                continue
+            move = max(dot - b[j, f], 0.0) * (1.0 / norm2)  # eq. 5.44
+            for d in range(dim):
+                out[d] -= move * a[j, f, d]
+        moved = (out[0] - s0) * (out[0] - s0) + (out[1] - s1) * (out[1] - s1)
+        if dim == 3:
+            moved += (out[2] - s2) * (out[2] - s2)
+        if moved < HALFSPACE_TOL:
+            break
+
+
+@_inner
+def _g(p0, p1, p2, y, n_r, k, c0, j, f, eps):
+    """g_eps of function f of unit j at p (eqs. 5.36 / 5.39) and the terms its gradient needs.
+
+    y : (funcs, 3) the unit's LED locations; n_r (units, funcs, 3), k (units, funcs), c0 (funcs,).
+    """
+    d0, d1, d2 = p0 - y[f, 0], p1 - y[f, 1], p2 - y[f, 2]  # x - y
+    r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    u = -(d0 * n_r[j, f, 0] + d1 * n_r[j, f, 1] + d2 * n_r[j, f, 2])  # (y - x).n_R
+    kf = k[j, f]  # [choice] the usual exponents 3 and 4 by products (within 2 ulp of pow, 2x faster)
+    rk = r * r * r if kf == 3.0 else ((r * r) * (r * r) if kf == 4.0 else r**kf)
+    denom = rk + eps
+    return c0[f] - u / denom, u, r, rk, denom, d0, d1, d2
+
+
+@_inner
+def _view(x, h, y, n_r, k, c0, valid, j, eps, g, grad, in_omega):
+    """Every valid function of unit j at x (dim,): g, grad over dim, Omega membership."""
+    dim = x.shape[0]
+    p2 = x[2] if dim == 3 else h
+    for f in range(valid.shape[1]):
+        if not valid[j, f]:
+            continue
+        gf, u, r, rk, denom, d0, d1, d2 = _g(x[0], x[1], p2, y, n_r, k, c0, j, f, eps)
+        g[f] = gf
+        in_omega[f] = u >= -OMEGA_TOL_M
+        w = rk / (r * r) if r > 0.0 else 0.0
+        coef = k[j, f] * u * w / (denom * denom)  # spec §3.3
+        grad[f, 0] = n_r[j, f, 0] / denom + coef * d0
+        grad[f, 1] = n_r[j, f, 1] / denom + coef * d1
+        if dim == 3:
+            grad[f, 2] = n_r[j, f, 2] / denom + coef * d2
+
+
+@_inner
+def _direction(g, grad, active, out):
+    """out (funcs, dim) = f+ grad f / ||grad f||^2 where active, else 0 (eq. 5.40)."""
+    dim = grad.shape[1]
+    for f in range(g.shape[0]):
+        norm2 = 0.0
+        if active[f]:
+            for d in range(dim):
+                norm2 += grad[f, d] * grad[f, d]
+        if active[f] and norm2 > 0.0 and g[f] > 0.0:
+            coef = g[f] / norm2
+            for d in range(dim):
+                out[f, d] = coef * grad[f, d]
+        else:
+            for d in range(dim):
+                out[f, d] = 0.0
+
+
+@_inner
+def _armijo(x, h, y, n_r, k, c0, j, g, direction, active, lam_prev, beta, xi, eps):
+    """Alg. 3 (eqs. 5.53 / 5.58): the step size and the projector evaluations it spent."""
+    dim = x.shape[0]
+    n_active = 0
+    for f in range(active.shape[0]):
+        if active[f]:
+            n_active += 1
+    if n_active == 0:
+        return lam_prev, 0
+    trial, evals = lam_prev, 0
+    for _ in range(MAX_BACKTRACKS + 1):
+        ok = True
+        for f in range(active.shape[0]):
+            if not active[f]:
+                continue
+            q0 = x[0] - trial * direction[f, 0]
+            q1 = x[1] - trial * direction[f, 1]
+            q2 = x[2] - trial * direction[f, 2] if dim == 3 else h
+            value = _g(q0, q1, q2, y, n_r, k, c0, j, f, eps)[0]
+            if not (value <= g[f] * (1.0 - beta * trial)):
+                ok = False
+                break
+        evals += n_active
+        if ok:
+            return trial, evals
+        trial *= xi
+    return trial, evals  # cap reached: the last (smallest) trial step
+
+
+@_inner
+def _best(g, candidates, out):
+    """out = one-hot of the largest g among candidates (first on ties), all False if none."""
+    best = -1
+    for f in range(g.shape[0]):
+        out[f] = False
+        if candidates[f] and (best < 0 or g[f] > g[best]):
+            best = f
+    if best >= 0:
+        out[best] = True
+
+
+@_inner
+def _sum_step(direction, scale, x, out):
+    """out = x - scale * sum_f direction[f] (eqs. 5.52 / 5.56)."""
+    for d in range(x.shape[0]):
+        total = 0.0
+        for f in range(direction.shape[0]):
+            total += direction[f, d]
+        out[d] = x[d] - scale * total
+
+
+@_inner
+def _update_unit(j, pos, lam_row, x_out, lam_out, valid, coop, src_unit, src_point, n_r, k, c0, h, eps,
+                 ccgp, beta, xi, x, y, g, grad, in_omega, active, direction, chosen):
+    """One CSGP (Alg. 5) or CCGP (Alg. 4) update of unit j from x (after Alg. 2, eqs. 5.47 / 5.55).
+
+    Writes x^(n+1) to x_out and the step sizes to lam_out; returns the projector evaluations.
+    """
+    funcs = valid.shape[1]
+    for f in range(funcs):  # LED locations with the latest neighbour positions
+        src = src_unit[j, f]
+        for c in range(3):
+            y[f, c] = src_point[j, f, c] + (pos[src, c] if coop[j, f] else 0.0)
+    _view(x, h, y, n_r, k, c0, valid, j, eps, g, grad, in_omega)
+    evals = 0
+    if not ccgp:
+        n_funcs = 0
+        for f in range(funcs):
+            active[f] = valid[j, f] and in_omega[f] and g[f] > 0.0  # eq. 5.59
+            n_funcs += 1 if valid[j, f] else 0
+            evals += 1 if active[f] else 0
+        _direction(g, grad, active, direction)  # eq. 5.40
+        lam, spent = _armijo(x, h, y, n_r, k, c0, j, g, direction, active, lam_row[0], beta, xi, eps)
+        _sum_step(direction, lam / max(n_funcs, 1), x, x_out)  # kappa_f = 1 / N_j (eqs. 5.56-5.57)
+        lam_out[0] = lam
+        return evals + spent
+    has_nc, has_c = False, False
+    for f in range(funcs):
+        has_nc = has_nc or (valid[j, f] and not coop[j, f])
+        has_c = has_c or (valid[j, f] and coop[j, f])
+    theta = 1.0 / max(int(has_nc) + int(has_c), 1)  # [choice] equal weights
+    for d in range(x.shape[0]):
+        x_out[d] = x[d]
+    for group in range(2):
+        for f in range(funcs):  # eq. 5.48 (nc) and eqs. 5.49-5.51 (c) candidates
+            if group == 0:
+                active[f] = valid[j, f] and not coop[j, f]
+            else:
+                active[f] = valid[j, f] and coop[j, f] and in_omega[f]
+        _best(g, active, chosen)
+        for f in range(funcs):
+            active[f] = chosen[f] and in_omega[f] and g[f] > 0.0
+            evals += 1 if active[f] else 0
+        _direction(g, grad, active, direction)
+        lam, spent = _armijo(x, h, y, n_r, k, c0, j, g, direction, active, lam_row[group], beta, xi,
+                             eps)  # eqs. 5.53-5.54
+        evals += spent
+        lam_out[group] = lam
+        _sum_step(direction, theta * lam, x_out, x_out)  # eq. 5.52
+    return evals
+
+
+@njit(cache=True, _nrt=False)
+def _trials(scratch, z, lam, running, iterations, projections, delta_sq, finite, valid, coop, src_unit,
+            src_point, n_r, k, c0, heights, hs_a, hs_b, eps, ccgp, sequential, beta, xi):
+    """The loop of ``fused_iteration`` over the running trials, on preallocated scratch buffers."""
+    z_new, lam_new, pos, x, y, g, grad, direction, in_omega, active, chosen, lam_row, lam_out, x_out, c0_row = scratch
+    units, dim = z.shape[1], z.shape[2]
+    funcs, groups = valid.shape[1], lam.shape[2]
+    for i in range(running.shape[0]):
+        t = running[i]
+        for u in range(units):  # positions [z, known height] of every unit
+            for d in range(dim):
+                pos[u, d] = z[t, u, d]
+            if dim == 2:
+                pos[u, 2] = heights[u]
+        spent = 0
+        for j in range(units):
+            for d in range(dim):
+                x[d] = z[t, j, d]
+            _project(hs_a, hs_b, j, x)  # Alg. 2 (eqs. 5.47 / 5.55)
+            for q in range(groups):
+                lam_row[q] = lam[t, j, q]
+            for f in range(funcs):
+                c0_row[f] = c0[t, j, f]
+            spent += _update_unit(j, pos, lam_row, x_out, lam_out, valid, coop, src_unit, src_point, n_r, k,
+                                  c0_row, heights[j], eps, ccgp, beta, xi, x, y, g, grad, in_omega, active,
+                                  direction, chosen)
+            for d in range(dim):
+                z_new[j, d] = x_out[d]
+                if sequential:  # Gauss-Seidel: unit j + 1 sees x_j^(n+1)
+                    pos[j, d] = x_out[d]
+            for q in range(groups):
+                lam_new[j, q] = lam_out[q]
+        ok, step = True, 0.0
+        for u in range(units):
+            for d in range(dim):
+                ok = ok and math.isfinite(z_new[u, d])
+                step += (z_new[u, d] - z[t, u, d]) ** 2
+        if ok:  # a non-finite iterate is not taken: the trial keeps its last finite one
+            for u in range(units):
+                for d in range(dim):
+                    z[t, u, d] = z_new[u, d]
+                for q in range(groups):
+                    lam[t, u, q] = lam_new[u, q]
+        delta_sq[i] = step if ok else 0.0
+        finite[i] = ok
+        iterations[t] += 1
+        projections[t] += spent
+
+
+@njit(cache=True)
+def fused_iteration(z, lam, running, iterations, projections, delta_sq, finite, valid, coop, src_unit,
+                    src_point, n_r, k, c0, heights, hs_a, hs_b, eps, ccgp, sequential, beta, xi):
+    """Advance every running trial by one iteration n -> n+1, in place.
+
+    z : (trials, units, dim) m and lam : (trials, units, groups) step sizes (groups: 1 for CSGP,
+    2 = [nc, c] for CCGP), updated where the new iterate is finite; iterations, projections :
+    (trials,) counters, incremented. running : (R,) trial indices. delta_sq, finite : (R,)
+    outputs, sum_j ||x_j^(n+1) - x_j^(n)||^2 (0 if not finite) and whether the new iterate is
+    finite. The other arguments are the fields of agents.sets.LambertianSets (heights: zeros in
+    3-D runs). ccgp: Alg. 4, else Alg. 5; sequential: Gauss-Seidel order, else synchronous.
+    """
+    units, dim = z.shape[1], z.shape[2]
+    funcs, groups = valid.shape[1], lam.shape[2]
+    scratch = (
+        np.empty((units, dim)), np.empty((units, groups)), np.empty((units, 3)),  # z_new, lam_new, pos
+        np.empty(dim), np.empty((funcs, 3)), np.zeros(funcs),  # x, y, g
+        np.zeros((funcs, dim)), np.zeros((funcs, dim)),  # grad, direction
+        np.zeros(funcs, np.bool_), np.zeros(funcs, np.bool_), np.zeros(funcs, np.bool_),  # in_omega, active, chosen
+        np.empty(groups), np.empty(groups), np.empty(dim), np.empty(funcs),  # lam_row, lam_out, x_out, c0_row
+    )
+    _trials(scratch, z, lam, running, iterations, projections, delta_sq, finite, valid, coop, src_unit,
+            src_point, n_r, k, c0, heights, hs_a, hs_b, eps, ccgp, sequential, beta, xi)

@@ -1,0 +1,383 @@
+"""One VLC unit as an asyncio agent on a ``Bus`` (thesis Remark 2, spec/seed004_ch5.md §4.5).
+
+Life of an agent:
+1. subscribe to its spec, measurements, the anchor beacons and the control keys, declare the
+   liveliness token ``alive/agent/<unit>``; the coordinator answers with ``ctl/spec/<unit>``, the
+   medium with ``meas/<unit>``;
+2. build its own Lambertian sets (``agents.net.agent_spec.local_network`` + ``build_sets``), subscribe to
+   its neighbours' estimates and report ``ctl/ready/<unit>``;
+3. iterate with the very same ``csgp_step``/``ccgp_step`` as the in-process engine, for its own row,
+   with ``positions`` filled from its neighbours' latest broadcasts, and publish ``est/<unit>``.
+
+Schedules:
+- ``synchronous``: ``ctl/round n`` asks for x^(n+1); the agent waits for x_i^(n) of every live
+  member neighbour (n^ = n);
+- ``sequential``: the same, but it waits for x_i^(n+1) of neighbours with a lower global index
+  (the thesis' Gauss-Seidel order, n^ = n+1 for i < j);
+- ``asynchronous``: after ``ctl/round 0`` every agent iterates at its own pace with the latest
+  estimates it has, and marks itself idle when ||dx_j||^2 < delta / N_V and nothing new arrived
+  (spec §4.5, distributed stop rule [choice]).
+While it waits, an agent re-publishes its latest estimate every ``resend_ms``, so a lost message
+only delays its neighbours. A neighbour that dies is not waited for; its sets are dropped after
+``staleness_s`` (``agents.net.neighbours``).
+
+The receiver (bus callbacks feeding one queue), the stepper and the re-publisher live in one
+``asyncio.TaskGroup``; ``ctl/stop``, the disappearance of the coordinator or cancellation ends the
+group, and the bus is closed by the caller's exit stack.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from agents.net.agent_spec import AgentSpec, local_network
+from agents.net.bus import Bus
+from agents.batched.engine import STEPS, initial_step_sizes
+from agents.net.impairments import Impairments, impairment_rng
+from agents.net.neighbours import NeighbourTable
+from agents.sets import LambertianSets, build_sets, with_heights
+from agents.net.wire import (
+    Keys, WireError, decode_beacon, decode_est, decode_meas, decode_round, decode_stop, encode_est,
+    encode_ready, encode_report, unpack,
+)
+
+__all__ = ["Agent", "run_agent", "AgentStopped"]
+
+SPEC_TIMEOUT_S = 120.0  # how long an agent waits for its spec, measurements and beacons
+
+
+class AgentStopped(Exception):
+    """Raised inside the agent's task group when the run is over."""
+
+
+class Agent:
+    """The state and tasks of one agent; ``await Agent(bus, run_id, unit).run()``."""
+
+    def __init__(self, bus: Bus, run_id: str, unit: str, *, incarnation: int = 0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.bus, self.keys, self.unit, self.incarnation, self.clock = bus, Keys(run_id), unit, incarnation, clock
+        self.counters = {"sent": 0, "received": 0, "dropped": 0, "invalid": 0, "stale": 0}
+        self.spec: AgentSpec | None = None
+        self.rss: dict[str, float] | None = None
+        self.beacons: dict[str, dict] = {}
+        self.round: dict | None = None
+        self.stop_reason: str | None = None
+        self._changed = asyncio.Event()
+        self._inbox: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue()
+        self._seq = 0
+        self._last_msg: bytes | None = None
+        self.neighbours: NeighbourTable | None = None
+        self._impair: Impairments | None = None
+        self.frozen = False
+        self._undeclare_token: Callable[[], None] = lambda: None
+
+    def freeze(self) -> None:
+        """Hang: compute and send nothing more (fault injection in one process)."""
+        self.frozen = True
+        self._wake()
+
+    def leave(self) -> None:
+        """Withdraw the liveliness token, as an expired lease does for a hung process."""
+        self._undeclare_token()
+
+    # --- receiving -----------------------------------------------------------------------------
+    def _post(self, key: str, payload: bytes) -> None:
+        self._inbox.put_nowait((key, payload))
+
+    def _wake(self) -> None:
+        self._changed.set()
+
+    def _on_ctl(self, key: str, payload: bytes) -> None:
+        """Spec, round and stop messages (coordinator -> agent), validated here."""
+        try:
+            if key == self.keys.spec(self.unit):
+                if self.spec is None:
+                    spec = AgentSpec.from_wire(unpack(payload))
+                    if spec.unit != self.unit:
+                        raise WireError(f"spec for {spec.unit!r}")
+                    self.spec = spec
+            elif key == self.keys.round:
+                r = decode_round(payload)
+                if self.round is None or r["round"] > self.round["round"]:
+                    self.round = r
+            elif key == self.keys.stop:
+                self.stop_reason = decode_stop(payload)["reason"]
+        except WireError:
+            self.counters["invalid"] += 1
+        self._wake()
+
+    def _on_meas(self, key: str, payload: bytes) -> None:
+        try:
+            m = decode_meas(payload, unit=self.unit)
+        except WireError:
+            self.counters["invalid"] += 1
+            return
+        if self.rss is None and m["epoch"] == 0:
+            self.rss = dict(zip(m["links"], m["rss"]))
+            self._wake()
+
+    def _on_beacon(self, key: str, payload: bytes) -> None:
+        try:
+            b = decode_beacon(payload)
+            if b["id"] != Keys.last_chunk(key):
+                raise WireError("beacon id does not match its key")
+        except WireError:
+            self.counters["invalid"] += 1
+            return
+        if b["id"] not in self.beacons:
+            self.beacons[b["id"]] = b
+            self._wake()
+
+    def _on_alive(self, key: str, alive: bool) -> None:
+        role, node = key.split("/")[-2:]
+        if role == "coordinator" and not alive:
+            self.stop_reason = self.stop_reason or "coordinator gone"
+        elif role == "agent" and self.neighbours is not None:
+            self.neighbours.set_alive(node, alive, self.clock())
+        self._wake()
+
+    def _on_est(self, key: str, payload: bytes) -> None:
+        """A neighbour's estimate: validate, then apply the receive-side impairments."""
+        self.counters["received"] += 1
+        assert self.neighbours is not None and self._impair is not None
+        sender = Keys.last_chunk(key)
+        try:
+            m = decode_est(payload, sender=sender, units=frozenset(self.neighbours.by_id))
+            if m["iter"] > self.spec.max_iterations + 1:
+                raise WireError("iteration beyond the run's limit")
+        except WireError:
+            self.counters["invalid"] += 1
+            return
+        if not self._impair.active:
+            self._accept(m)
+            return
+        fate = self._impair.decide(sender, self.clock())
+        if fate.lost:
+            self.counters["dropped"] += 1
+        loop = asyncio.get_running_loop()
+        for delay in fate.delays_s:
+            loop.call_later(delay, self._accept, m)
+
+    def _accept(self, m: dict) -> None:
+        nb = self.neighbours.by_id[m["unit"]]
+        prev = None if m["prev"] is None else np.asarray(m["prev"])
+        if nb.store(m["iter"], np.asarray(m["x"]), prev):
+            self._wake()
+        else:
+            self.counters["stale"] += 1
+
+    async def _receiver(self) -> None:
+        """Dispatch the queued samples to their handlers."""
+        handlers = self._handlers()
+        while True:
+            key, payload = await self._inbox.get()
+            for prefix, handler in handlers:
+                if key.startswith(prefix):
+                    handler(key, payload)
+                    break
+
+    def _handlers(self) -> list[tuple[str, Callable[[str, bytes], None]]]:
+        k = self.keys
+        return [(k.est(""), self._on_est), (k.meas(""), self._on_meas), (k.anchor(""), self._on_beacon),
+                (f"{k.root}/ctl/", self._on_ctl)]
+
+    # --- publishing ----------------------------------------------------------------------------
+    def _publish_est(self, iteration: int, x: np.ndarray, prev: np.ndarray, lam: np.ndarray, idle: bool) -> None:
+        self._seq += 1
+        self._last_msg = encode_est(self.unit, iteration, self._seq, x.tolist(), prev=prev.tolist(),
+                                    lam=np.ravel(lam).tolist(), idle=idle)
+        self._send(self._last_msg)
+
+    def _send(self, msg: bytes) -> None:
+        if self.frozen:
+            return
+        self.bus.publish(self.keys.est(self.unit), msg)
+        self.counters["sent"] += 1
+
+    async def _republisher(self) -> None:
+        """Re-send the latest estimate every resend_ms while nothing new is computed."""
+        period = self.spec.comms.resend_ms / 1000.0
+        last = None
+        while True:
+            await asyncio.sleep(period)
+            if self._last_msg is not None and self._last_msg is last:
+                self._send(self._last_msg)
+            last = self._last_msg
+
+    # --- waiting -------------------------------------------------------------------------------
+    async def _until(self, ready: Callable[[], bool], timeout_s: float | None = None) -> None:
+        """Wait until ready() holds; raises AgentStopped on ctl/stop, TimeoutError after timeout_s."""
+        deadline = None if timeout_s is None else self.clock() + timeout_s
+        while True:
+            if self.stop_reason is not None:
+                raise AgentStopped(self.stop_reason)
+            if self.frozen:
+                await asyncio.sleep(3600.0)
+                continue
+            if ready():
+                return
+            self._changed.clear()
+            wait = 0.25 if deadline is None else min(0.25, max(0.0, deadline - self.clock()))
+            if deadline is not None and wait <= 0.0:
+                raise TimeoutError
+            with contextlib.suppress(TimeoutError):  # asyncio.timeout, unlike wait_for, never eats a cancel
+                async with asyncio.timeout(wait):
+                    await self._changed.wait()
+
+    # --- the run -------------------------------------------------------------------------------
+    async def run(self) -> dict[str, int]:
+        """Take part in the run until ctl/stop; returns the message counters."""
+        k = self.keys
+        for expr in (k.spec(self.unit), k.round, k.stop, k.meas(self.unit)):
+            self.bus.subscribe(expr, self._post)
+        self.bus.watch(k.alive("coordinator"), self._on_alive)
+        try:
+            async with asyncio.TaskGroup() as tg:
+                tg.create_task(self._receiver())
+                tg.create_task(self._main(tg))
+        except* AgentStopped:
+            pass
+        self.bus.publish(k.report(self.unit), encode_report(self.unit, self.counters))
+        return dict(self.counters)
+
+    async def _main(self, tg: asyncio.TaskGroup) -> None:
+        k = self.keys
+        self._undeclare_token = self.bus.declare_token(k.alive("agent", self.unit))
+        await self._until(lambda: self.spec is not None, SPEC_TIMEOUT_S)
+        spec = self.spec
+        beacon_subs = [self.bus.subscribe(k.anchor(a), self._post) for a in spec.anchors]
+        await self._until(lambda: self.rss is not None and all(a in self.beacons for a in spec.anchors),
+                          SPEC_TIMEOUT_S)
+        for unsubscribe in beacon_subs:  # one beacon per anchor is all an agent needs
+            unsubscribe()
+        sets, me, local_ids = self._build_sets()
+        self._impair = Impairments(spec.comms, impairment_rng(spec.seed, spec.index, self.incarnation))
+        local = {u: n for n, u in enumerate(local_ids)}
+        self.neighbours = NeighbourTable([(n.id, n.index, local[n.id]) for n in spec.neighbours],
+                                         spec.comms.staleness_s)
+        if spec.cooperative:
+            for n in spec.neighbours:
+                self.bus.subscribe(k.est(n.id), self._post)
+            self.bus.watch(k.alive("agent"), self._on_alive)
+        self.bus.publish(k.ready(self.unit), encode_ready(self.unit))
+        tg.create_task(self._republisher())
+        if spec.schedule == "asynchronous":
+            await self._run_asynchronous(sets, me, len(local_ids))
+        else:
+            await self._run_rounds(sets, me, len(local_ids))
+        await self._until(lambda: False)  # wait for ctl/stop
+
+    def _build_sets(self) -> tuple[LambertianSets, int, list[str]]:
+        spec = self.spec
+        net, me, local_ids = local_network(spec, self.beacons)
+        names = [f"{pd}.{emitter}" for pd, emitter in spec.links]
+        missing = [n for n in names if n not in self.rss]
+        if missing:
+            raise WireError(f"measurements lack links {missing[:3]}")
+        rss = np.array([[self.rss[n] for n in names]])
+        heights = np.full(len(local_ids), spec.height) if spec.dim == 2 else None
+        return build_sets(net, rss, heights=heights, cooperative=spec.cooperative, eps=spec.epsilon), me, local_ids
+
+    def _start_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(1, 1, dim) estimate and its step sizes: the spec's start, or where a restart resumes."""
+        spec = self.spec
+        lam = initial_step_sizes(spec.algorithm, 1, 1, spec.lambda0)
+        if spec.resume is None:
+            return np.array(spec.x0, float).reshape(1, 1, spec.dim), lam
+        z = np.array(spec.resume.x[: spec.dim], float).reshape(1, 1, spec.dim)
+        return z, np.array(spec.resume.lam, float).reshape(lam.shape)
+
+    def _full(self, z: np.ndarray) -> np.ndarray:
+        """(3,) m: the estimate with the known height appended in 2-D."""
+        return with_heights(z[0, 0], None if self.spec.dim == 3 else np.float64(self.spec.height))
+
+    def _step(self, sets: LambertianSets, me: int, n_local: int, z: np.ndarray, lam: np.ndarray,
+              wanted: dict[str, int] | None):
+        """One update of this unit; ``wanted`` maps neighbour -> iteration to use (None: latest)."""
+        spec, now = self.spec, self.clock()
+        positions = np.zeros((1, n_local, 3))
+        positions[0, me] = self._full(z)
+        for nb in self.neighbours:
+            x = nb.estimates.get(wanted[nb.id]) if wanted and nb.id in wanted else None
+            x = nb.latest() if x is None else x
+            if x is not None:
+                positions[0, nb.local] = x
+                nb.used = x
+        dropped = self.neighbours.dropped(now)
+        if dropped:
+            out = sets.coop & np.isin(sets.src_unit, list(dropped))
+            sets = dataclasses.replace(sets, valid=sets.valid & ~out)
+        r = STEPS[spec.algorithm](sets, np.array([me]), z, positions, lam, beta=spec.beta, xi=spec.xi)
+        if not np.all(np.isfinite(r.x)):
+            return z, lam
+        return r.x, r.lam
+
+    async def _run_rounds(self, sets: LambertianSets, me: int, n_local: int) -> None:
+        """Synchronous and sequential schedules, one ``ctl/round`` at a time."""
+        spec = self.spec
+        z, lam = self._start_state()
+        done, joined = -1, False
+        while True:
+            await self._until(lambda: self.round is not None and self.round["round"] > done)
+            r = self.round
+            n, members = r["round"], set(r["members"])
+            done = n
+            if self.unit not in members:
+                continue
+            if not joined:  # x^(n) is where this agent starts (or resumes)
+                joined = True
+                self._publish_est(n, self._full(z), self._full(z), lam, False)
+            wanted = {
+                nb.id: n + 1 if spec.schedule == "sequential" and nb.index < spec.index else n
+                for nb in self.neighbours if nb.id in members
+            }
+            if spec.cooperative:
+                await self._until(lambda: all(
+                    it in self.neighbours.by_id[u].estimates or not self.neighbours.by_id[u].alive
+                    for u, it in wanted.items()))
+            prev = self._full(z)
+            z, lam = self._step(sets, me, n_local, z, lam, wanted)
+            self._publish_est(n + 1, self._full(z), prev, lam, False)
+
+    async def _run_asynchronous(self, sets: LambertianSets, me: int, n_local: int) -> None:
+        """Gossip: iterate at one's own pace with the latest estimates, idle when locally converged."""
+        spec = self.spec
+        rng = impairment_rng(spec.seed, spec.index, 1000 + self.incarnation)
+        z, lam = self._start_state()
+        await self._until(lambda: self.round is not None)
+        n = self.round["round"]
+        self._publish_est(n, self._full(z), self._full(z), lam, False)
+        tolerance = spec.delta / spec.n_units
+        while n < spec.max_iterations:
+            seen = {nb.id: nb.latest() for nb in self.neighbours}
+            prev = self._full(z)
+            z_new, lam = self._step(sets, me, n_local, z, lam, None)
+            moved = float(np.sum((z_new - z) ** 2))
+            z, n = z_new, n + 1
+            fresh = any(not _same(nb.latest(), seen[nb.id]) for nb in self.neighbours)
+            idle = moved < tolerance and not fresh
+            self._publish_est(n, self._full(z), prev, lam, idle)
+            if idle:
+                await self._until(lambda: any(not _same(nb.latest(), nb.used) for nb in self.neighbours))
+            else:
+                pause = spec.comms.period_ms + spec.comms.compute_jitter_ms * rng.random()
+                await asyncio.sleep(pause / 1000.0)
+        self._publish_est(n, self._full(z), self._full(z), lam, True)
+
+
+def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+
+
+async def run_agent(bus: Bus, run_id: str, unit: str, *, incarnation: int = 0) -> dict[str, int]:
+    """Run one agent on ``bus`` until the run stops; closes the bus. Returns its counters."""
+    try:
+        return await Agent(bus, run_id, unit, incarnation=incarnation).run()
+    finally:
+        await bus.aclose()

@@ -1,0 +1,69 @@
+"""`vlpnet reproduce`: every registered paper's figures and claims, paper against vlpnet."""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import os
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from coordinator.errors import BadInput
+from coordinator.cli.args import progress_bar
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("reproduce", help="regenerate the papers' figures and check their claims",
+                       description="Runs each paper module (coordinator.studies.reproduce.papers.PAPERS), writes its figures "
+                                   "and reproduction.md / reproduction.json to --out. Resumable: finished "
+                                   "sweep rows under --out are reused.")
+    p.add_argument("--quick", action="store_true",
+                   help="fewer trials, MLE starts and powers (about two minutes); the report says so")
+    p.add_argument("--out", default="out/reproduce", help="output directory (default ./out/reproduce)")
+    p.add_argument("--paper", action="append", metavar="NAME",
+                   help="only this paper (repeatable; default: every registered paper)")
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                   help="worker processes for the Monte Carlo sweeps (default: 2, or 1 on one core)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(handler=_cmd_reproduce)
+
+
+def _cmd_reproduce(args: argparse.Namespace, console: Console) -> int:
+    from coordinator.studies.reproduce.papers import PAPERS
+    from coordinator.studies.reproduce.report import write_report
+
+    names = args.paper or list(PAPERS)
+    unknown = [n for n in names if n not in PAPERS]
+    if unknown:
+        raise BadInput(f"--paper: unknown {', '.join(unknown)}; choose from {', '.join(PAPERS)}")
+    if args.workers < 1:
+        raise BadInput(f"--workers must be >= 1, got {args.workers}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    show = not args.quiet and console.is_terminal
+    by_paper = {}
+    for name in names:
+        fn = PAPERS[name].claims
+        options = {"workers": args.workers} if "workers" in inspect.signature(fn).parameters else {}
+        with progress_bar(console, show, f"reproduce {name}") as tick:
+            by_paper[name] = fn(quick=args.quick, out_dir=out, progress=tick, **options)
+    command = "vlpnet reproduce" + (" --quick" if args.quick else "") + f" --out {args.out}"
+    md, js = write_report(by_paper, out, quick=args.quick, command=command)
+    if not args.quiet:
+        console.print(_table(by_paper))
+        console.print(f"wrote {md}, {js} and the figures in {out / 'figures'}")
+    return 0
+
+
+def _table(by_paper: dict) -> Table:
+    t = Table(title="reproduction: paper vs vlpnet")
+    for col in ("paper", "figure", "paper value", "vlpnet", "holds"):
+        t.add_column(col)
+    for paper, claims in by_paper.items():
+        for c in claims:
+            t.add_row(paper, c.figure, c.paper_value, c.vlpnet_value, "[green]yes[/]" if c.holds else "[red]no[/]")
+    return t

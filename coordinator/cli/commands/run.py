@@ -1,0 +1,70 @@
+"""`vlpnet run`: localise the units of a scenario on the in-process engine."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+
+from coordinator.errors import BadInput
+from coordinator.cli.args import add_scenario_args, fmt, progress_bar, scenario_from_args
+from coordinator.cli.commands.run_zenoh import add_zenoh_args
+from coordinator.cli.tables import run_table
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    run = sub.add_parser("run", help="localise the units of a scenario (default: thesis Fig. 5.2)",
+                         description="Run CSGP, CCGP, csgp-ml or the multistart MLE on a scenario; writes "
+                                     "summary.json, trace.csv and run.rrd to --out.")
+    add_scenario_args(run)
+    run.add_argument("--algorithm", choices=("csgp", "ccgp", "mle", "csgp-ml"), help="default: the scenario's")
+    run.add_argument("--no-coop", action="store_true", help="use the ceiling links only")
+    run.add_argument("--engine", choices=("local", "zenoh"), default="local",
+                     help="execution engine: the in-process batched engine, or one agent per unit over Zenoh")
+    run.add_argument("--trials", type=int, default=1, help="Monte Carlo trials (default 1)")
+    run.add_argument("--seed", type=int, help="measurement seed (default: the scenario's)")
+    run.add_argument("--out", default="out", help="output directory (default: ./out)")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_zenoh_args(run)
+    run.set_defaults(handler=_cmd_run)
+
+
+
+# --- vlpnet run --------------------------------------------------------------------------------
+def _cmd_run(args: argparse.Namespace, console: Console) -> int:
+    from coordinator.run.outputs import run_residuals, trial_history, write_summary, write_trace
+    from coordinator.run.recording import write_run_recording
+    from coordinator.run.runner import RunSpec, run_local
+
+    scenario = scenario_from_args(args)
+    if args.trials < 1:
+        raise BadInput(f"--trials must be >= 1, got {args.trials}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    spec = RunSpec(algorithm=args.algorithm, cooperative=False if args.no_coop else None,
+                   trials=args.trials, seed=args.seed)
+    if args.engine == "zenoh":
+        from coordinator.cli.commands.run_zenoh import run_zenoh
+
+        return run_zenoh(args, scenario, spec, out, console)
+    if scenario.algorithm.schedule == "asynchronous":
+        raise BadInput(f"{scenario.source}: algorithm.schedule: 'asynchronous' needs --engine zenoh")
+    label = f"{spec.algorithm or scenario.algorithm.name} x {args.trials} trial(s)"
+    show = not args.quiet and console.is_terminal
+    with progress_bar(console, show, label) as tick:
+        outcome = run_local(scenario, spec, progress=tick)
+    summary = write_summary(outcome, out / "summary.json")
+    write_trace(outcome, out / "trace.csv")
+    write_run_recording(out / "run.rrd", network=scenario.network(), truth=scenario.truth,
+                        history=trial_history(outcome), residuals=run_residuals(outcome),
+                        room=scenario.room, title=f"{scenario.name}: {outcome.algorithm}")
+    if not args.quiet:
+        console.print(run_table(summary))
+        console.print(f"wrote {out / 'summary.json'}, {out / 'trace.csv'}, {out / 'run.rrd'}")
+    if outcome.interrupted:
+        console.print("[yellow]interrupted: partial results written, summary marked incomplete[/]")
+        return 130
+    return 0

@@ -1,0 +1,93 @@
+"""`vlpnet run --engine zenoh`: the distributed runtime, writing the local engine's outputs.
+
+summary.json gains ``engine: "zenoh"``, the message totals, and a ``runtime`` record: run id,
+endpoints, tasks or processes, why it stopped, the injected faults and, per unit, the messages it
+sent, received, dropped and found invalid, its losses, rejoins and downtime.
+"""
+
+from __future__ import annotations
+
+import argparse
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Callable, Iterator
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from coordinator.cli.tables import run_table
+from coordinator.errors import BadInput
+from coordinator.run.runner import RunSpec
+from coordinator.scenario.model import Scenario
+
+__all__ = ["add_zenoh_args", "run_zenoh"]
+
+
+def add_zenoh_args(p: argparse.ArgumentParser) -> None:
+    """The options of the zenoh engine (ignored by the local one)."""
+    g = p.add_argument_group("zenoh engine (--engine zenoh)")
+    g.add_argument("--processes", action="store_true",
+                   help="one OS process per agent (and one for the medium and beacons) instead of asyncio tasks")
+    g.add_argument("--run-id", help="key prefix vlpnet/<run-id>/ (default: random); hand-run nodes need it")
+    g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                   help="hub endpoint, e.g. tcp/198.18.0.1:7447 (default: a free tcp/127.0.0.1 port; repeatable)")
+    g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="also connect the hub to this router (e.g. a zenohd), repeatable")
+    g.add_argument("--remote", action="append", default=[], metavar="NODE",
+                   help="a node started by hand elsewhere (unit id, anchor id or 'medium'); repeatable")
+    g.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of the run in s (default 600)")
+    g.add_argument("--ready-timeout", type=float, default=60.0,
+                   help="how long to wait for every agent to be ready, in s (default 60)")
+
+
+@contextmanager
+def _progress(console: Console, enabled: bool) -> Iterator[Callable[[int, int, int, int], None] | None]:
+    if not enabled:
+        yield None
+        return
+    columns = (TextColumn("zenoh"), BarColumn(), TextColumn("iteration {task.completed}/{task.total}"),
+               TextColumn("{task.fields[info]}"), TimeElapsedColumn())
+    with Progress(*columns, console=console, transient=True) as bar:
+        task = bar.add_task("zenoh", total=None, info="starting nodes")
+
+        def tick(n: int, total: int, alive: int, messages: int) -> None:
+            bar.update(task, completed=n, total=total, info=f"{alive} units alive, {messages} estimates")
+
+        yield tick
+
+
+def run_zenoh(args: argparse.Namespace, scenario: Scenario, spec: RunSpec, out: Path, console: Console) -> int:
+    from coordinator.distributed.launch import LaunchOptions, run_distributed
+    from coordinator.distributed.outputs import write_distributed_outputs
+
+    name = spec.algorithm or scenario.algorithm.name
+    if name not in ("csgp", "ccgp"):
+        raise BadInput(f"--engine zenoh runs csgp or ccgp, not {name!r}")
+    if spec.trials != 1:
+        raise BadInput("--engine zenoh runs one trial; drop --trials")
+    if args.timeout <= 0 or args.ready_timeout <= 0:
+        raise BadInput("--timeout and --ready-timeout must be > 0")
+    units = set(scenario.unit_ids) | {a.id for a in scenario.spec.anchors} | {"medium"}
+    unknown = [n for n in args.remote if n not in units]
+    if unknown:
+        raise BadInput(f"--remote {unknown[0]!r}: not a unit, an anchor or 'medium'")
+    try:
+        options = LaunchOptions(processes=args.processes, run_id=args.run_id, listen=tuple(args.listen),
+                                connect=tuple(args.connect), remote=tuple(args.remote), timeout_s=args.timeout, ready_timeout_s=args.ready_timeout)
+        with _progress(console, not args.quiet and console.is_terminal) as tick:
+            dist = run_distributed(scenario, spec, options, progress=tick)
+    except ValueError as exc:  # a bad run id or endpoint
+        raise BadInput(str(exc)) from None
+    summary = write_distributed_outputs(dist, out)
+    if not args.quiet:
+        console.print(run_table(summary))
+        m = dist.messages
+        console.print(f"run {dist.run_id} ({dist.mode}, {dist.stop_reason}): messages sent {m['sent']}, "
+                      f"received {m['received']}, dropped {m['dropped']}, invalid {m['invalid']}")
+        for f in dist.faults:
+            console.print(f"fault: {f['unit']} {f['kind']} at iteration {f['at_iteration']} (t = {f['t_s']} s)")
+        console.print(f"wrote {out / 'summary.json'}, {out / 'trace.csv'}, {out / 'run.rrd'}")
+    if dist.outcome.interrupted:
+        console.print(f"[yellow]{dist.stop_reason}: partial results written, summary marked incomplete[/]")
+        return 130 if dist.stop_reason == "interrupted" else 1
+    return 0

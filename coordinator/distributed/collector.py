@@ -1,0 +1,278 @@
+"""The coordinator's side of a distributed run: it hands out specs, watches membership, drives the
+round barrier and collects every estimate into the history the local engine would have kept.
+
+Rounds (synchronous and sequential schedules): after x^(n) of every member has arrived, the
+collector applies the stopping rule of the engine, sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta
+[choice, spec §4.4], and records the residual of eq. 5.103; then it asks for round n+1. Members
+are the units alive (liveliness) and ready; a member that dies mid-round is not waited for, and its
+estimate is held. The asynchronous schedule has no rounds: the run ends when every live member
+reports idle and no busy estimate has arrived for ``QUIET_S``, or all reached n_max.
+Specs and rounds go out once each, as critical messages (``Bus.publish(critical=True)``): Zenoh
+drops regular ones on a congested link, and a lost round would hang the barrier.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from agents.net.agent_spec import AgentSpec, Resume
+from agents.net.bus import Bus
+from agents.net.wire import Keys, WireError, decode_est, decode_ready, decode_report, encode_round, pack
+
+__all__ = ["Collector", "UnitRecord", "RoundsResult", "QUIET_S"]
+
+QUIET_S = 0.2  # asynchronous schedule: all idle for this long ends the run
+
+
+@dataclass
+class UnitRecord:
+    """What the coordinator saw of one unit (the summary.json per-unit fault record)."""
+
+    id: str
+    estimates: dict[int, np.ndarray] = field(default_factory=dict)  # iteration -> (3,) m
+    lam: list[float] | None = None
+    idle: bool = False
+    est_messages: int = 0  # estimate messages the coordinator received from it
+    invalid: int = 0  # malformed messages on its estimate key
+    counters: dict[str, int] = field(default_factory=dict)  # the agent's own report(s), summed
+    alive: bool = False
+    ready: bool = False
+    starts: int = 0  # liveliness appearances (1 + rejoins)
+    lost: list[dict] = field(default_factory=list)  # {"t_s", "iteration"} per departure
+    rejoined: list[dict] = field(default_factory=list)  # {"t_s", "iteration"} per return
+    downtime_s: float = 0.0
+    _gone_at: float | None = None
+
+    @property
+    def last_iteration(self) -> int:
+        return max(self.estimates, default=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class RoundsResult:
+    history: np.ndarray  # (iterations+1, units, 3) m
+    residuals: np.ndarray  # (iterations,) eq. 5.103
+    step_norms: np.ndarray  # (iterations,) sqrt(sum_j ||dx_j||^2)
+    converged: bool
+    iterations: int
+
+
+class Collector:
+    """Bus handlers and the drivers of one run; ``attach`` before any node starts."""
+
+    def __init__(self, bus: Bus, keys: Keys, specs: dict[str, AgentSpec], z0: np.ndarray, *,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.bus, self.keys, self.specs, self.clock = bus, keys, specs, clock
+        self.units = list(specs)
+        first = next(iter(specs.values()))
+        self.dim, self.delta, self.max_iterations = first.dim, first.delta, first.max_iterations
+        self.schedule = first.schedule
+        self.records = {u: UnitRecord(u) for u in self.units}
+        self.z0 = np.array([np.append(z, s.height) if s.dim == 2 else z for z, s in zip(z0, specs.values())])
+        self.t0 = clock()
+        self.round = -1
+        self.invalid_other = 0
+        self.stopping = False  # set once ctl/stop goes out: departures after it are not losses
+        self._changed = asyncio.Event()
+        self._last_busy = clock()
+
+    # --- handlers ------------------------------------------------------------------------------
+    def attach(self) -> None:
+        k = self.keys
+        self.bus.subscribe(k.est(), self._on_est)
+        self.bus.subscribe(k.ready(), self._on_ready)
+        self.bus.subscribe(k.report(), self._on_report)
+        self.bus.watch(k.alive("agent"), self._on_alive)
+        self.bus.declare_token(k.alive("coordinator", k.run_id))
+
+    def _on_est(self, key: str, payload: bytes) -> None:
+        sender = Keys.last_chunk(key)
+        rec = self.records.get(sender)
+        try:
+            m = decode_est(payload, sender=sender, units=frozenset(self.records))
+        except WireError:
+            if rec is None:
+                self.invalid_other += 1
+            else:
+                rec.invalid += 1
+            return
+        rec.est_messages += 1
+        new = m["iter"] not in rec.estimates
+        if new:
+            rec.estimates[m["iter"]] = np.asarray(m["x"])
+            if not m["idle"]:
+                self._last_busy = self.clock()
+        if m["iter"] >= rec.last_iteration:
+            rec.lam, rec.idle = m["lam"], m["idle"]
+        self._changed.set()
+
+    def _on_ready(self, key: str, payload: bytes) -> None:
+        try:
+            unit = decode_ready(payload)["unit"]
+        except WireError:
+            self.invalid_other += 1
+            return
+        if unit in self.records and self.records[unit].alive:
+            self.records[unit].ready = True
+            self._changed.set()
+
+    def _on_report(self, key: str, payload: bytes) -> None:
+        try:
+            r = decode_report(payload)
+        except WireError:
+            self.invalid_other += 1
+            return
+        rec = self.records.get(r["unit"])
+        if rec is not None:
+            for name in ("sent", "received", "dropped", "invalid"):
+                rec.counters[name] = rec.counters.get(name, 0) + r[name]
+            rec.counters["reports"] = rec.counters.get("reports", 0) + 1
+            self._changed.set()
+
+    def _on_alive(self, key: str, alive: bool) -> None:
+        rec = self.records.get(Keys.last_chunk(key))
+        if rec is None or rec.alive == alive:
+            return
+        now = self.clock() - self.t0
+        rec.alive = alive
+        mark = {"t_s": round(now, 4), "iteration": max(self.round, rec.last_iteration, 0)}
+        if alive:
+            rec.starts += 1
+            if rec._gone_at is not None:
+                rec.downtime_s += now - rec._gone_at
+                rec._gone_at = None
+                rec.rejoined.append(mark)
+            self.bus.publish(self.keys.spec(rec.id), pack(self._spec_for(rec).to_wire()), critical=True)
+        elif not self.stopping:
+            rec.ready = False
+            rec._gone_at = now
+            rec.lost.append(mark)
+        self._changed.set()
+
+    def _spec_for(self, rec: UnitRecord) -> AgentSpec:
+        """The unit's spec; after a restart it resumes from its last published estimate."""
+        spec = self.specs[rec.id]
+        if rec.last_iteration < 0 or rec.lam is None:
+            return spec
+        it = rec.last_iteration
+        return replace(spec, resume=Resume(rec.estimates[it].tolist(), it, list(rec.lam)))
+
+    # --- waiting -------------------------------------------------------------------------------
+    async def until(self, ready: Callable[[], bool], timeout_s: float | None = None) -> bool:
+        """Wait until ready() holds; False if timeout_s passed first."""
+        deadline = None if timeout_s is None else self.clock() + timeout_s
+        while not ready():
+            if deadline is not None and self.clock() >= deadline:
+                return False
+            self._changed.clear()
+            with contextlib.suppress(TimeoutError):  # asyncio.timeout, unlike wait_for, never eats a cancel
+                async with asyncio.timeout(0.05):
+                    await self._changed.wait()
+        return True
+
+    def members(self) -> list[str]:
+        return [u for u in self.units if self.records[u].alive and self.records[u].ready]
+
+    async def wait_ready(self, timeout_s: float) -> list[str]:
+        """Wait until every unit is ready; returns those that are not (empty on success)."""
+        await self.until(lambda: all(self.records[u].ready for u in self.units), timeout_s)
+        return [u for u in self.units if not self.records[u].ready]
+
+    def finish_downtime(self) -> None:
+        now = self.clock() - self.t0
+        for rec in self.records.values():
+            if rec._gone_at is not None:
+                rec.downtime_s += now - rec._gone_at
+                rec._gone_at = None
+
+    # --- drivers -------------------------------------------------------------------------------
+    def _current(self) -> np.ndarray:
+        """(units, 3) m: every unit's latest estimate (its start before it published)."""
+        return np.array([r.estimates[r.last_iteration] if r.estimates else z for r, z in
+                         zip(self.records.values(), self.z0)])
+
+    async def drive_rounds(self, on_round: Callable[[int], Awaitable[None]],
+                           progress: Callable[[int, list[str]], None] | None = None,
+                           history: list | None = None,
+                           settle: Callable[[], Awaitable[bool]] | None = None) -> RoundsResult:
+        """The round barrier; ``history`` (a list) is filled as rounds complete, for partial output.
+
+        settle, if given, is awaited before the run is declared converged; True (a unit came back)
+        means the rounds go on.
+        """
+        history = [] if history is None else history
+        z = self.z0.copy()
+        history.append(z.copy())
+        residuals, steps = [], []
+        converged = False
+        n = 0
+        while True:
+            self.round = n
+            members = self.members()
+            self.bus.publish(self.keys.round, encode_round(n, members), critical=True)
+            await self.until(lambda: all(n + 1 in self.records[u].estimates or not self.records[u].alive
+                                         for u in members))
+            z_new = z.copy()
+            for j, u in enumerate(self.units):
+                if n + 1 in self.records[u].estimates:
+                    z_new[j] = self.records[u].estimates[n + 1]
+            delta_sq = float(np.sum((z_new[:, : self.dim] - z[:, : self.dim]) ** 2))
+            steps.append(np.sqrt(delta_sq))
+            residuals.append(np.sqrt(delta_sq) / len(self.units))  # eq. 5.103
+            z = z_new
+            history.append(z.copy())
+            n += 1
+            if progress is not None:
+                progress(n, members)
+            if delta_sq < self.delta and not (settle is not None and await settle()):
+                converged = True
+                break
+            if n >= self.max_iterations:
+                break
+            await on_round(n)
+        return RoundsResult(np.array(history), np.array(residuals), np.array(steps), converged, n)
+
+    async def drive_asynchronous(self, on_iteration: Callable[[str, int], Awaitable[None]],
+                                 progress: Callable[[int, list[str]], None] | None = None) -> RoundsResult:
+        """Start the gossip and wait until every live member is idle (or at n_max)."""
+        self.round = 0
+        self.bus.publish(self.keys.round, encode_round(0, self.members()), critical=True)
+
+        def finished() -> bool:
+            live = [self.records[u] for u in self.members()]
+            if not live:
+                return True
+            at_max = all(r.last_iteration >= self.max_iterations for r in live)
+            idle = all(r.idle for r in live) and self.clock() - self._last_busy > QUIET_S
+            return at_max or idle
+
+        done = set()
+        while not finished():
+            await self.until(lambda: True)
+            await asyncio.sleep(0.01)
+            for u in self.units:
+                it = self.records[u].last_iteration
+                if (u, it) not in done:
+                    done.add((u, it))
+                    await on_iteration(u, it)
+            if progress is not None:
+                progress(max(r.last_iteration for r in self.records.values()), self.members())
+        return self.asynchronous_history(converged=all(self.records[u].idle for u in self.members()))
+
+    def asynchronous_history(self, converged: bool = False) -> RoundsResult:
+        """Row k holds each unit's estimate after its own k-th update (its last one, once done)."""
+        n = max(0, max(r.last_iteration for r in self.records.values()))
+        history = np.empty((n + 1, len(self.units), 3))
+        for j, r in enumerate(self.records.values()):
+            x = self.z0[j]
+            for k in range(n + 1):
+                x = r.estimates.get(k, x)
+                history[k, j] = x
+        steps = np.sqrt(np.sum(np.diff(history[:, :, : self.dim], axis=0) ** 2, axis=(1, 2)))
+        return RoundsResult(history, steps / len(self.units), steps, converged, n)

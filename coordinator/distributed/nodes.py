@@ -1,0 +1,128 @@
+"""The nodes of a distributed run bound to a bus: medium, anchor beacons and agents.
+
+``run_node`` is the one entry used by every way of starting a node: as an asyncio task of the
+launcher, as a spawned OS process (``node_process``), or by hand (``vlpnet medium|anchor|agent``).
+A medium or anchor node runs until ``ctl/stop`` or until the coordinator's liveliness token goes;
+an agent handles both itself (``agents.net.runtime``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import signal
+import sys
+from typing import Any
+
+from agents.net.bus import Bus, ZenohBus, zenoh_config
+from agents.net.runtime import run_agent
+from agents.net.wire import Keys, encode_beacon, encode_meas
+from anchors.node import Beacon, beacon_loop
+from channel.service import Medium
+
+__all__ = ["run_node", "node_process", "medium_for", "BEACON_PERIOD_S"]
+BEACON_PERIOD_S = 0.2
+
+
+def medium_for(raw: dict[str, Any], source: str, seed: int) -> Medium:
+    """The medium of a scenario given as its parsed TOML (what a spawned process receives)."""
+    from coordinator.scenario.model import scenario_from_dict
+
+    sc = scenario_from_dict(raw, source=source)
+    return Medium(sc.network(), sc.truth, sc.noise_model(), seed=seed)
+
+
+class _Stopped(Exception):
+    pass
+
+
+async def _until_stopped(bus: Bus, keys: Keys) -> None:
+    """Return when ctl/stop arrives or the coordinator's token disappears."""
+    done = asyncio.Event()
+    bus.subscribe(keys.stop, lambda key, payload: done.set())
+    bus.watch(keys.alive("coordinator"), lambda key, alive: None if alive else done.set())
+    await done.wait()
+    raise _Stopped
+
+
+async def _medium(bus: Bus, keys: Keys, medium: Medium) -> None:
+    requests: asyncio.Queue[str] = asyncio.Queue()
+    bus.watch(keys.alive("agent"), lambda key, alive: requests.put_nowait(Keys.last_chunk(key)) if alive else None)
+    bus.declare_token(keys.alive("medium", "medium"))
+
+    def send(unit: str, epoch: int, meas: tuple[list[str], list[float]]) -> None:
+        bus.publish(keys.meas(unit), encode_meas(unit, epoch, *meas), critical=True)
+
+    await medium.serve(requests, send)
+
+
+async def _anchor(bus: Bus, keys: Keys, beacon: Beacon) -> None:
+    bus.declare_token(keys.alive("anchor", beacon.anchor_id))
+
+    def send(b: Beacon) -> None:
+        bus.publish(keys.anchor(b.anchor_id), encode_beacon(b.anchor_id, b.position, b.normal, b.power_w, b.order))
+
+    await beacon_loop(beacon, send, period_s=BEACON_PERIOD_S)
+
+
+async def run_node(role: str, bus: Bus, run_id: str, node: Any, *, incarnation: int = 0) -> None:
+    """Run one node on ``bus`` until the run ends, then close the bus.
+
+    node : a ``Medium`` (role "medium"), a ``Beacon`` ("anchor") or a unit id ("agent").
+    """
+    keys = Keys(run_id)
+    if role == "agent":
+        await run_agent(bus, run_id, node, incarnation=incarnation)
+        return
+    body = _medium(bus, keys, node) if role == "medium" else _anchor(bus, keys, node)
+    try:
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(body)
+            tg.create_task(_until_stopped(bus, keys))
+    except* _Stopped:
+        pass
+    finally:
+        await bus.aclose()
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to SIGKILL this process when its parent dies (no orphans after a crash)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        if os.getppid() == 1:
+            os._exit(1)
+
+
+def node_process(role: str, run_id: str, node_id: str, endpoint: str, lease_ms: int, payload: dict) -> None:
+    """Entry of a spawned node process: Zenoh client(s) of the run's hub.
+
+    A "medium" process also runs the anchor beacons listed in ``payload["beacons"]``, each on its
+    own session (fixed infrastructure shares one interpreter; every agent has its own process).
+    SIGINT is ignored (the coordinator ends the run with ctl/stop); SIGTERM cancels the nodes,
+    which closes their sessions.
+    """
+    _die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def bus() -> ZenohBus:
+        return ZenohBus(zenoh_config(mode="client", connect=[endpoint], lease_ms=lease_ms))
+
+    async def main() -> None:
+        task = asyncio.current_task()
+        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
+        if role == "agent":
+            await run_node(role, bus(), run_id, node_id, incarnation=payload.get("incarnation", 0))
+            return
+        nodes: list[tuple[str, Any]] = [("anchor", Beacon(**b)) for b in payload.get("beacons", [])]
+        if role == "medium":
+            nodes.append(("medium", medium_for(payload["raw"], payload["source"], payload["seed"])))
+        async with asyncio.TaskGroup() as tg:
+            for r, node in nodes:
+                tg.create_task(run_node(r, bus(), run_id, node))
+
+    with contextlib.suppress(asyncio.CancelledError):
+        asyncio.run(main())

@@ -1,0 +1,128 @@
+"""Starts, kills, freezes and restarts the nodes of one distributed run, as asyncio tasks (each
+node with its own Zenoh session) or as OS processes started with the ``spawn`` method.
+
+Faults: a crash is a cancelled task (its session closes, liveliness drops at once) or SIGKILL;
+a freeze is SIGSTOP, noticed when the Zenoh lease expires. A task cannot be stopped from outside,
+so in one process a frozen agent stops computing and sending, and its token is withdrawn one lease
+later, as the expired lease of a hung process would. A restart is a new incarnation of the node.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import multiprocessing
+import os
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from agents.net.bus import ZenohBus, zenoh_config
+from agents.net.runtime import Agent
+from coordinator.distributed.nodes import node_process, run_node
+
+__all__ = ["Supervisor"]
+
+
+@dataclass
+class _Handle:
+    role: str
+    node: Any
+    payload: dict
+    task: asyncio.Task | None = None
+    agent: Agent | None = None
+    process: multiprocessing.process.BaseProcess | None = None
+    incarnation: int = 0
+    history: list[dict] = field(default_factory=list)
+
+
+class Supervisor:
+    """The nodes of one run; every node task lives in the caller's TaskGroup."""
+
+    def __init__(self, run_id: str, endpoint: str, *, lease_ms: int, processes: bool, tg: asyncio.TaskGroup) -> None:
+        self.run_id, self.endpoint, self.lease_ms, self.processes, self.tg = run_id, endpoint, lease_ms, processes, tg
+        self.handles: dict[str, _Handle] = {}
+        self.errors: dict[str, str] = {}
+        self._ctx = multiprocessing.get_context("spawn")
+
+    async def _guard(self, name: str, coro) -> None:
+        """Run a node; its failure is recorded, never allowed to end the run."""
+        try:
+            await coro
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:  # a node that fails is a lost node, as a crashed process would be
+            self.errors[name] = f"{type(exc).__name__}: {exc}"
+
+    def start(self, name: str, role: str, node: Any, payload: dict, incarnation: int = 0) -> None:
+        h = _Handle(role, node, payload, incarnation=incarnation)
+        self.handles[name] = h
+        if self.processes:
+            h.process = self._ctx.Process(
+                target=node_process, name=f"vlpnet-{role}-{name}",
+                args=(role, self.run_id, name, self.endpoint, self.lease_ms, {**payload, "incarnation": incarnation}),
+            )
+            h.process.start()
+            return
+        bus = ZenohBus(zenoh_config(mode="client", connect=[self.endpoint], lease_ms=self.lease_ms))
+        if role == "agent":
+            h.agent = Agent(bus, self.run_id, node, incarnation=incarnation)
+            h.task = self.tg.create_task(self._guard(name, self._agent(h.agent, bus)))
+        else:
+            h.task = self.tg.create_task(self._guard(name, run_node(role, bus, self.run_id, node)))
+
+    @staticmethod
+    async def _agent(agent: Agent, bus: ZenohBus) -> None:
+        try:
+            await agent.run()
+        finally:
+            await bus.aclose()
+
+    def _hit(self, name: str, sig: int, in_process: Callable[[_Handle], None]) -> None:
+        h = self.handles[name]
+        if h.process is not None:
+            if h.process.is_alive():
+                os.kill(h.process.pid, sig)
+        else:
+            in_process(h)
+
+    def kill(self, name: str) -> None:
+        """Crash: SIGKILL the process, or cancel the task (its session closes)."""
+        self._hit(name, signal.SIGKILL, lambda h: h.task.cancel())
+
+    def freeze(self, name: str) -> None:
+        """Hang: SIGSTOP the process; in one process, stop the agent and drop its token a lease later."""
+
+        def hang(h: _Handle) -> None:
+            h.agent.freeze()
+            asyncio.get_running_loop().call_later(self.lease_ms / 1000.0, h.agent.leave)
+
+        self._hit(name, signal.SIGSTOP, hang)
+
+    async def restart(self, name: str) -> None:
+        """End the old incarnation (if any is left) and start the next one."""
+        h = self.handles[name]
+        self.kill(name)
+        if h.process is not None:
+            await asyncio.to_thread(h.process.join, 5.0)
+        elif h.task is not None:
+            await asyncio.wait([h.task], timeout=5.0)
+        self.start(name, h.role, h.node, h.payload, incarnation=h.incarnation + 1)
+
+    async def aclose(self, grace_s: float = 2.0) -> None:
+        """Let the nodes end on their own (ctl/stop) for grace_s, then kill what is left."""
+        deadline = time.monotonic() + grace_s
+        tasks = [h.task for h in self.handles.values() if h.task is not None and not h.task.done()]
+        if tasks:
+            await asyncio.wait(tasks, timeout=grace_s)
+            for t in tasks:
+                t.cancel()
+        procs = [h.process for h in self.handles.values() if h.process is not None]
+        while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
+            await asyncio.sleep(0.02)
+        for p in procs:
+            if p.is_alive():
+                os.kill(p.pid, signal.SIGKILL)  # also ends a stopped (frozen) process
+        for p in procs:
+            await asyncio.to_thread(p.join, 2.0)

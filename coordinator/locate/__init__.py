@@ -1,0 +1,2 @@
+"""``vlpnet locate``: single-receiver pose estimation over SNRs, with its summary, figures and
+recording."""

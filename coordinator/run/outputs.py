@@ -1,0 +1,128 @@
+"""The files a run leaves behind: summary.json, trace.csv (and run.rrd via coordinator.run.recording).
+
+Every file is written to a temporary name and renamed into place, so an interrupted run never
+leaves a half-written file; ``complete: false`` in summary.json marks a run cut short.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from anchors.estimators.base import Status
+from coordinator.run.metrics import error_stats
+from coordinator.run.runner import RunOutcome
+
+__all__ = ["summary_dict", "write_summary", "write_trace", "trial_history", "run_residuals", "atomic_write_text"]
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write text to path through a temporary file and an atomic rename."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _finite_or_none(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
+def summary_dict(outcome: RunOutcome, *, engine: str = "local", messages: dict[str, int] | None = None) -> dict[str, Any]:
+    """The summary.json contract of DESIGN.md, plus error statistics and the bounds of both modes."""
+    sc, r = outcome.scenario, outcome.result
+    truth = sc.truth
+    dim = r.x.shape[-1]
+    unit_rmse = np.sqrt(np.mean(outcome.errors**2, axis=0))
+    units = [
+        {
+            "id": uid,
+            "true": truth[j].tolist(),
+            "estimate": _full_position(r.x[0, j], truth[j]).tolist(),
+            "error_m": float(outcome.errors[0, j]),
+            "rmse_m": float(unit_rmse[j]),
+            "crlb_m": _finite_or_none(outcome.crlb_m[j]),
+            "crlb_coop_m": _finite_or_none(outcome.crlb_coop_m[j]),
+            "crlb_noncoop_m": _finite_or_none(outcome.crlb_noncoop_m[j]),
+        }
+        for j, uid in enumerate(sc.unit_ids)
+    ]
+    stats = error_stats(outcome.errors)
+    codes = {Status(c).name.lower(): int(n) for c, n in zip(*np.unique(r.status, return_counts=True))}
+    return {
+        "scenario": sc.name,
+        "scenario_file": str(sc.source),
+        "complete": not outcome.interrupted,
+        "seed": outcome.seed,
+        "algorithm": outcome.algorithm,
+        "cooperative": outcome.cooperative,
+        "engine": engine,
+        "dimension": dim,
+        "trials": int(r.x.shape[0]),
+        "units": units,
+        **stats.as_dict(),
+        "crlb_rmse_m": _finite_or_none(np.sqrt(np.mean(outcome.crlb_m**2))),
+        "iterations": int(r.iterations[0]),
+        "iterations_mean": float(np.mean(r.iterations)),
+        "projections_mean": None if r.projections is None else float(np.mean(r.projections)),
+        "converged": bool(r.converged[0]),
+        "converged_fraction": float(np.mean(r.converged)),
+        "status_counts": codes,
+        "residuals": [] if r.residuals is None else [float(v) for v in r.residuals],
+        "wall_s": outcome.wall_s,
+        "messages": messages or {"sent": 0, "received": 0, "dropped": 0},
+    }
+
+
+def _full_position(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """A 3-D position: 2-D estimates take the known height."""
+    return estimate if estimate.shape[-1] == 3 else np.concatenate([estimate, truth[2:3]])
+
+
+def write_summary(outcome: RunOutcome, path: Path, **kw: Any) -> dict[str, Any]:
+    summary = summary_dict(outcome, **kw)
+    atomic_write_text(path, json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def trial_history(outcome: RunOutcome, trial: int = 0) -> np.ndarray:
+    """(iterations+1, units, 3) m trajectory of one trial (MLE: [start, estimate])."""
+    r, truth = outcome.result, outcome.scenario.truth
+    hist = r.history[:, trial] if r.history is not None else np.stack([outcome.init[trial], r.x[trial]])
+    if hist.shape[-1] == 2:
+        h = np.broadcast_to(truth[:, 2], hist.shape[:-1])[..., None]
+        hist = np.concatenate([hist, h], axis=-1)
+    return hist
+
+
+def run_residuals(outcome: RunOutcome) -> np.ndarray:
+    """(len(trial_history) - 1,) residual per iteration: eq. 5.103 for the iterative engines,
+    the single jump from start to estimate (per unit) for a one-shot estimator such as the MLE."""
+    r = outcome.result
+    if r.residuals is not None:
+        return r.residuals
+    hist = trial_history(outcome)
+    return np.linalg.norm(np.diff(hist, axis=0), axis=(1, 2)) / hist.shape[1]
+
+
+def write_trace(outcome: RunOutcome, path: Path, trial: int = 0) -> None:
+    """trace.csv of one trial: iteration, unit, estimate, error and that trial's residual (eq. 5.103)."""
+    hist = trial_history(outcome, trial)
+    truth = outcome.scenario.truth
+    dim = outcome.result.x.shape[-1]
+    steps = outcome.result.extras.get("step_norms")
+    n_units = hist.shape[1]
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["iteration", "unit", "x_m", "y_m", "z_m", "error_m", "residual"])
+        for n, frame in enumerate(hist):
+            residual = "" if n == 0 or steps is None or n > steps.shape[1] else f"{steps[trial, n - 1] / n_units:.6g}"
+            for j, uid in enumerate(outcome.scenario.unit_ids):
+                err = np.linalg.norm(frame[j, :dim] - truth[j, :dim])
+                w.writerow([n, uid, *(f"{v:.9g}" for v in frame[j]), f"{err:.9g}", residual])
+    os.replace(tmp, path)

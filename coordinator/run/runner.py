@@ -1,0 +1,183 @@
+"""One local run of a scenario: draw measurements, initialise, estimate, bound, score.
+
+Orchestration only: the physics lives in channel/, the algorithms in agents/ and anchors/.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from agents.algorithms.refine import RefineOptions
+from agents.batched.csgp_ml import refine_csgp
+from agents.batched.engine import EngineOptions, run_engine
+from agents.sets import build_sets
+from agents.unit_links import build_unit_links
+from anchors.estimators.base import EstimateResult
+from anchors.initialisation import POSE_INITIALISERS, closest_connected_led, strongest_led
+from anchors.mle import MultistartMLE
+from channel.fisher import crlb_per_unit
+from channel.links import link_gains
+from channel.measurements import draw_measurements
+from coordinator.run.metrics import position_errors
+from coordinator.scenario.model import Scenario
+
+__all__ = ["RunSpec", "RunOutcome", "Problem", "ESTIMATORS", "run_local", "bounds", "mle_rng", "initial_estimates"]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What to run on a scenario; None fields take the scenario's value."""
+
+    algorithm: str | None = None
+    cooperative: bool | None = None
+    trials: int = 1
+    seed: int | None = None
+    record_history: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class RunOutcome:
+    scenario: Scenario
+    algorithm: str
+    cooperative: bool
+    seed: int
+    result: EstimateResult
+    init: np.ndarray  # (trials, units, dim)
+    errors: np.ndarray  # (trials, units) m
+    crlb_m: np.ndarray  # (units,) bound of this run's mode (cooperative or not)
+    crlb_coop_m: np.ndarray
+    crlb_noncoop_m: np.ndarray
+    wall_s: float
+    interrupted: bool
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """Everything an estimator gets for one batch of trials."""
+
+    scenario: Scenario
+    measurements: np.ndarray  # (trials, links) W
+    z0: np.ndarray  # (trials, units, dim) initial estimates
+    cooperative: bool
+    seed: int
+    record_history: bool
+    progress: Callable[[int, int], None] | None
+
+
+def _run_projections(algorithm: str) -> Callable[[Problem], EstimateResult]:
+    """CSGP or CCGP on the batched in-process engine (Algs. 4-5)."""
+
+    def run(p: Problem) -> EstimateResult:
+        sc, algo = p.scenario, p.scenario.algorithm
+        heights = sc.heights if sc.dimension == 2 else None
+        sets = build_sets(sc.network(), p.measurements, heights=heights, cooperative=p.cooperative, eps=algo.epsilon)
+        opts = EngineOptions(
+            algorithm=algorithm, schedule=algo.schedule, lambda0=algo.lambda0, xi=algo.xi, beta=algo.beta,
+            delta=algo.delta, max_iterations=algo.max_iterations, record_history=p.record_history,
+        )
+        tick = (lambda n, running: p.progress(n, algo.max_iterations)) if p.progress else None
+        return run_engine(sets, p.z0, opts, progress=tick)
+
+    return run
+
+
+def _run_mle(p: Problem) -> EstimateResult:
+    """The centralised multistart MLE of eq. 5.9 (the thesis' baseline)."""
+    sc = p.scenario
+    network = sc.network()
+    sigma = sc.noise_model().sigma_w(link_gains(network, sc.truth))
+    mle = MultistartMLE(n_starts=sc.algorithm.mle_starts, cooperative=p.cooperative, dim=sc.dimension,
+                        room=tuple(sc.room))
+    trials = p.measurements.shape[0]
+    done = (lambda k: p.progress(k, trials)) if p.progress else None
+    return mle.estimate(network, p.measurements, sigma, sc.heights, rng=mle_rng(p.seed), progress=done)
+
+
+def _run_csgp_ml(p: Problem) -> EstimateResult:
+    """CSGP, then the guarded distributed local-ML refinement of each unit (agents/batched/csgp_ml.py)."""
+    sc = p.scenario
+    refine = RefineOptions(schedule=sc.algorithm.schedule)
+    n_max = sc.algorithm.max_iterations
+    total = n_max + refine.max_rounds  # one progress scale over both stages
+    stage1 = replace(p, progress=(lambda n, _: p.progress(n, total)) if p.progress else None)
+    first = _run_projections("csgp")(stage1)
+    heights = sc.heights if sc.dimension == 2 else None
+    sigma = sc.noise_model().sigma_w(np.maximum(p.measurements, 0.0))  # from the data, not the truth
+    links = build_unit_links(sc.network(), p.measurements, sigma, heights=heights, cooperative=p.cooperative,
+                             outgoing=refine.outgoing_links)
+    tick = (lambda r, _: p.progress(n_max + r, total)) if p.progress else None
+    return refine_csgp(first, links, sc.room, refine, progress=tick)
+
+
+# name -> estimator; other modules add theirs (e.g. ESTIMATORS["csgp-ml"] = ...)
+ESTIMATORS: dict[str, Callable[[Problem], EstimateResult]] = {
+    "csgp": _run_projections("csgp"),
+    "ccgp": _run_projections("ccgp"),
+    "mle": _run_mle,
+    "csgp-ml": _run_csgp_ml,
+}
+
+
+def bounds(scenario: Scenario, dim: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per-unit CRLBs (cooperative, non-cooperative) in m at the true positions (eqs. 5.11-5.12)."""
+    network, truth = scenario.network(), scenario.truth
+    sigma = scenario.noise_model().sigma_w(link_gains(network, truth))
+    d = dim or scenario.dimension
+    return (
+        crlb_per_unit(network, truth, sigma, dim=d, cooperative=True),
+        crlb_per_unit(network, truth, sigma, dim=d, cooperative=False),
+    )
+
+
+def mle_rng(seed: int) -> np.random.Generator:
+    """The multistart MLE's own stream (a spawn key the link streams never use)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31,)))
+
+
+def initial_estimates(scenario: Scenario, measurements: np.ndarray) -> np.ndarray:
+    """(trials, units, dim) the scenario's starting points; the Zenoh engine starts from the same."""
+    network, dim, room = scenario.network(), scenario.dimension, scenario.room
+    trials = measurements.shape[0]
+    if scenario.algorithm.init == "strongest-led":
+        return strongest_led(network, measurements, dim=dim, room=room)
+    if scenario.algorithm.init in POSE_INITIALISERS:
+        from coordinator.run.pose_init import pose_initial
+
+        return pose_initial(scenario, measurements, scenario.algorithm.init)
+    z0 = closest_connected_led(network, scenario.truth, dim=dim, room=room)
+    return np.broadcast_to(z0, (trials, *z0.shape)).copy()
+
+
+def run_local(
+    scenario: Scenario, spec: RunSpec = RunSpec(), *, progress: Callable[[int, int], None] | None = None
+) -> RunOutcome:
+    """Run one algorithm over ``spec.trials`` Monte Carlo trials on the in-process engine.
+
+    progress(done, total) is called as iterations (CSGP/CCGP) or trials (MLE) complete.
+    """
+    algo = scenario.algorithm
+    name = spec.algorithm or algo.name
+    cooperative = algo.cooperative if spec.cooperative is None else spec.cooperative
+    seed = scenario.seed if spec.seed is None else spec.seed
+    network, truth = scenario.network(), scenario.truth
+    noise = scenario.noise_model()
+    measurements = draw_measurements(network, truth, noise, seed=seed, trials=spec.trials)
+    z0 = initial_estimates(scenario, measurements)
+    if name not in ESTIMATORS:
+        raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ESTIMATORS)}")
+    problem = Problem(scenario=scenario, measurements=measurements, z0=z0, cooperative=cooperative,
+                      seed=seed, record_history=spec.record_history, progress=progress)
+    start = time.perf_counter()
+    result = ESTIMATORS[name](problem)
+    wall = time.perf_counter() - start
+    crlb_c, crlb_nc = bounds(scenario)
+    return RunOutcome(
+        scenario=scenario, algorithm=name, cooperative=cooperative, seed=seed, result=result, init=z0,
+        errors=position_errors(result.x, truth), crlb_m=crlb_c if cooperative else crlb_nc,
+        crlb_coop_m=crlb_c, crlb_noncoop_m=crlb_nc, wall_s=wall,
+        interrupted=bool(result.extras.get("interrupted", False)),
+    )

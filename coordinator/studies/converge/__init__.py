@@ -1,0 +1,1 @@
+"""Convergence testing under noise models: the study, its files and its figures."""

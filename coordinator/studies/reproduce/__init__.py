@@ -1,0 +1,1 @@
+"""The reproduction of the papers: one module per paper, claims, and the report."""

@@ -1,0 +1,203 @@
+"""Agents on a MemoryBus: scripted messages in, estimates out; whole runs equal the local engine."""
+
+import asyncio
+from collections import defaultdict
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from agents.net.bus import MemoryBus, MemoryHub, key_matches
+from agents.net.runtime import Agent
+from agents.net.wire import Keys, decode_est, encode_beacon, encode_est, encode_meas, encode_round, encode_stop, pack
+from anchors.node import beacons_of
+from channel.service import Medium
+from coordinator.distributed.agent_specs import agent_specs
+from coordinator.scenario.shipped import DEFAULT_SCENARIO
+from coordinator.distributed.collector import Collector
+from coordinator.distributed.nodes import run_node
+from coordinator.run.runner import RunSpec, run_local
+from coordinator.scenario.model import load_scenario
+
+RUN = "mem"
+
+
+def _scenario(**over):
+    sc = load_scenario(DEFAULT_SCENARIO)
+    return sc.with_overrides(over) if over else sc
+
+
+class RecordingBus(MemoryBus):
+    """A MemoryBus that notes (key, critical) of everything it publishes."""
+
+    def __init__(self, hub: MemoryHub) -> None:
+        super().__init__(hub)
+        self.sent: list[tuple[str, bool]] = []
+
+    def publish(self, key: str, payload: bytes, *, critical: bool = False) -> None:
+        self.sent.append((key, critical))
+        super().publish(key, payload, critical=critical)
+
+
+async def _memory_run(sc, timeout_s=60.0, buses=None):
+    """Medium, beacons, agents and collector on one MemoryHub; returns (collector, result).
+    With a ``buses`` list every node gets a RecordingBus, appended to it."""
+    hub, keys = MemoryHub(), Keys(RUN)
+
+    def bus():
+        if buses is None:
+            return hub.bus()
+        buses.append(RecordingBus(hub))
+        return buses[-1]
+
+    x0 = run_local(sc).init[0]
+    specs = agent_specs(sc, x0, algorithm=sc.algorithm.name, cooperative=True, seed=sc.seed)
+    collector = Collector(bus(), keys, specs, x0)
+    collector.attach()
+    async with asyncio.timeout(timeout_s), asyncio.TaskGroup() as tg:
+        tg.create_task(run_node("medium", bus(), RUN, Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed)))
+        for b in beacons_of(sc.network()):
+            tg.create_task(run_node("anchor", bus(), RUN, b))
+        for u in specs:
+            tg.create_task(run_node("agent", bus(), RUN, u))
+        assert await collector.wait_ready(10.0) == []
+
+        async def nothing(n):
+            return None
+
+        if sc.algorithm.schedule == "asynchronous":
+            result = await collector.drive_asynchronous(lambda u, n: nothing(n))
+        else:
+            result = await collector.drive_rounds(nothing)
+        collector.stopping = True
+        collector.bus.publish(keys.stop, encode_stop("done"))
+    return collector, result
+
+
+async def _eventually(cond, timeout_s=30.0):
+    """Poll cond() on the event loop (no fixed sleeps: the machine may be loaded)."""
+    async with asyncio.timeout(timeout_s):
+        while not cond():
+            await asyncio.sleep(0.005)
+
+
+async def _bring_up(agent, me, keys, spec, sc):
+    """Hand the agent its spec, measurements and beacons, as coordinator, medium and anchors would."""
+    ready = []
+    me.subscribe(keys.ready(agent.unit), lambda k, p: ready.append(p))
+    while agent.spec is None:  # the agent may not have subscribed yet: keep offering
+        me.publish(keys.spec(agent.unit), pack(spec.to_wire()))
+        await asyncio.sleep(0.01)
+    names, rss = Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed).measurements(agent.unit)
+    me.publish(keys.meas(agent.unit), encode_meas(agent.unit, 0, names, rss))
+    while not ready:  # beacons repeat, as real ones do, until the agent is ready
+        for b in beacons_of(sc.network()):
+            me.publish(keys.anchor(b.anchor_id), encode_beacon(b.anchor_id, b.position, b.normal, b.power_w, b.order))
+        await asyncio.sleep(0.01)
+
+
+@pytest.mark.parametrize("schedule", ["synchronous", "sequential"])
+async def test_memory_run_equals_local_engine(schedule):
+    sc = _scenario(**{"algorithm.schedule": schedule, "algorithm.max_iterations": 300})
+    loc = run_local(sc)
+    collector, r = await _memory_run(sc)
+    hist = r.history[:, :, :2]
+    assert hist.shape == loc.result.history[:, 0].shape
+    assert_allclose(hist, loc.result.history[:, 0], rtol=0, atol=1e-9)
+    assert r.converged == bool(loc.result.converged[0])
+
+
+async def test_specs_rounds_and_measurements_are_critical_messages():
+    """Each goes out once: a copy dropped for congestion would leave an agent or the barrier waiting.
+    Estimates and beacons are repeated, so they stay regular."""
+    sc = _scenario(**{"algorithm.schedule": "synchronous", "algorithm.max_iterations": 5})
+    buses = []
+    await _memory_run(sc, buses=buses)
+    keys = Keys(RUN)
+    kinds = {"spec": keys.spec(), "meas": keys.meas(), "round": keys.round, "est": keys.est(), "anchor": keys.anchor()}
+    critical = defaultdict(set)
+    for key, c in (sent for b in buses for sent in b.sent):
+        critical[next((k for k, expr in kinds.items() if key_matches(expr, key)), "other")].add(c)
+    assert critical["spec"] == critical["meas"] == critical["round"] == {True}
+    assert critical["est"] == critical["anchor"] == {False}
+
+
+async def test_memory_run_asynchronous_converges_near_the_gauss_seidel_result():
+    """Gossip with fast messages behaves like the sequential (Gauss-Seidel) order: same limit to ~1 cm."""
+    sc = _scenario(**{"algorithm.schedule": "asynchronous"})
+    seq = run_local(sc.with_overrides({"algorithm.schedule": "sequential"}))
+    collector, r = await _memory_run(sc)
+    assert r.converged
+    assert_allclose(r.history[-1, :, :2], seq.result.x[0], rtol=0, atol=0.02)
+
+
+async def test_agent_publishes_its_start_then_steps_on_round():
+    """Script the coordinator, medium and beacons by hand around one agent."""
+    sc = _scenario(**{"algorithm.schedule": "synchronous"})
+    x0 = run_local(sc).init[0]
+    spec = agent_specs(sc, x0, algorithm="csgp", cooperative=False, seed=sc.seed)["V1"]
+    hub, keys = MemoryHub(), Keys(RUN)
+    me, out = hub.bus(), []
+    me.subscribe(keys.est("V1"), lambda k, p: out.append(decode_est(p)))
+    agent = Agent(hub.bus(), RUN, "V1")
+    task = asyncio.ensure_future(agent.run())
+    await _bring_up(agent, me, keys, spec, sc)
+    for n in range(3):
+        me.publish(keys.round, encode_round(n, ["V1"]))
+        await _eventually(lambda: any(m["iter"] == n + 1 for m in out))
+    me.publish(keys.stop, encode_stop("test"))
+    counters = await asyncio.wait_for(task, 5)
+    iters = sorted({m["iter"] for m in out})
+    assert iters == [0, 1, 2, 3]
+    assert_allclose(next(m["x"] for m in out if m["iter"] == 0)[:2], x0[0], rtol=0, atol=0)
+    local = run_local(sc.with_overrides({"algorithm.max_iterations": 3}), RunSpec(cooperative=False))
+    for n in (1, 2, 3):
+        x = next(m["x"] for m in out if m["iter"] == n)
+        assert_allclose(x[:2], local.result.history[n, 0, 0], rtol=0, atol=1e-12)
+    assert counters["invalid"] == 0 and counters["sent"] >= 4
+
+
+async def test_agent_drops_a_lost_neighbours_sets_after_the_staleness_limit():
+    """V2's token goes: V1 keeps using its last estimate, then (after staleness_s) steps without it."""
+    import dataclasses
+
+    from agents.algorithms.csgp import csgp_step
+    from agents.sets import build_sets
+    from channel.measurements import draw_measurements
+
+    sc = _scenario(**{"algorithm.schedule": "synchronous"})
+    x0 = run_local(sc).init[0]
+    spec = agent_specs(sc, x0, algorithm="csgp", cooperative=True, seed=sc.seed)["V1"]
+    spec = dataclasses.replace(spec, comms=dataclasses.replace(spec.comms, staleness_s=0.05))
+    hub, keys = MemoryHub(), Keys(RUN)
+    me, out = hub.bus(), []
+    me.subscribe(keys.est("V1"), lambda k, p: out.append(decode_est(p)))
+    v2_token = hub.bus().declare_token(keys.alive("agent", "V2"))
+    agent = Agent(hub.bus(), RUN, "V1")
+    task = asyncio.ensure_future(agent.run())
+    await _bring_up(agent, me, keys, spec, sc)
+    v2 = [float(x0[1, 0]), float(x0[1, 1]), float(sc.heights[1])]
+    me.publish(keys.est("V2"), encode_est("V2", 0, 1, v2, prev=v2))
+    me.publish(keys.round, encode_round(0, ["V1", "V2"]))
+    await _eventually(lambda: any(m["iter"] == 1 for m in out))
+    v2_token()  # V2 is gone
+    await _eventually(lambda: not agent.neighbours.by_id["V2"].alive)
+    await asyncio.sleep(0.1)  # longer than staleness_s
+    me.publish(keys.round, encode_round(1, ["V1"]))
+    await _eventually(lambda: any(m["iter"] == 2 for m in out))
+    me.publish(keys.stop, encode_stop("test"))
+    await asyncio.wait_for(task, 5)
+    x = {m["iter"]: np.array(m["x"][:2]) for m in out}
+    lam = next(m["lam"] for m in out if m["iter"] == 1)
+    net = sc.network()
+    meas = draw_measurements(net, sc.truth, sc.noise_model(), seed=sc.seed, trials=1)
+    positions = np.concatenate([np.array([x[1], x0[1]]), sc.heights[:, None]], axis=1)[None]
+    coop = build_sets(net, meas, heights=sc.heights, cooperative=True)
+    alone = build_sets(net, meas, heights=sc.heights, cooperative=False)
+    first = csgp_step(coop, np.array([0]), x0[None, :1], np.concatenate([x0, sc.heights[:, None]], 1)[None],
+                      np.ones((1, 1)), beta=1e-3, xi=0.5)
+    assert_allclose(x[1], first.x[0, 0], rtol=0, atol=1e-12)  # round 0 used V2's estimate
+    second = csgp_step(alone, np.array([0]), x[1][None, None], positions, np.array([lam]), beta=1e-3, xi=0.5)
+    assert_allclose(x[2], second.x[0, 0], rtol=0, atol=1e-12)  # round 1 ran without V2's sets
+    with_v2 = csgp_step(coop, np.array([0]), x[1][None, None], positions, np.array([lam]), beta=1e-3, xi=0.5)
+    assert np.linalg.norm(with_v2.x[0, 0] - second.x[0, 0]) > 1e-6  # and that made a difference

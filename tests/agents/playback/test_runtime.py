@@ -1,0 +1,100 @@
+"""The playback agent's re-sender and subscriptions (agents/playback/runtime.py): what recovers lost
+iterates must not die, and must not flood the router either."""
+
+import asyncio
+from itertools import islice
+
+import numpy as np
+import pytest
+
+import agents.playback.runtime as runtime
+from agents.net.bus import MemoryBus, MemoryHub
+from agents.playback.runtime import PlaybackAgent, resend_delays
+from agents.playback.tracker import TrackerOptions
+from agents.playback.wire import decode_track
+
+
+class FlakyBus(MemoryBus):
+    """Fails the first ``failures`` sends, then delivers."""
+
+    def __init__(self, hub: MemoryHub, failures: int) -> None:
+        super().__init__(hub)
+        self.failures = failures
+
+    def publish(self, key: str, payload: bytes, *, critical: bool = False) -> None:
+        if self.failures:
+            self.failures -= 1
+            raise RuntimeError("congested")
+        super().publish(key, payload, critical=critical)
+
+
+@pytest.mark.asyncio
+async def test_resender_counts_failed_sends_and_keeps_resending(monkeypatch):
+    monkeypatch.setattr(runtime, "RESEND_S", 0.01)
+    monkeypatch.setattr(runtime, "RESEND_MAX_S", 0.01)
+    hub = MemoryHub()
+    agent = PlaybackAgent(FlakyBus(hub, failures=3), "run", 4, 10, TrackerOptions())
+    got = []
+    MemoryBus(hub).subscribe(agent.play_keys.track(agent.unit), lambda key, payload: got.append(payload))
+    agent._played, agent._history = 7, [np.array([1.0, 2.0])]  # an epoch under way, x^(0) sent
+    task = asyncio.get_running_loop().create_task(agent._resender())
+    await asyncio.sleep(0.2)
+    assert not task.done()  # it survived the failed sends
+    task.cancel()
+    assert agent.counters["send_failed"] == 3 and agent.counters["sent"] >= 2
+    m = decode_track(got[-1], sender="v4")
+    assert m["epoch"] == 7 and m["iter"] == 0 and m["history"] is not None and m["heard"] is not None
+
+
+def test_resend_delays_double_up_to_the_cap():
+    assert list(islice(resend_delays(), 7)) == [0.1, 0.2, 0.4, 0.8, 1.6, 1.6, 1.6]
+
+
+async def _until(condition, timeout_s: float = 10.0) -> None:
+    async with asyncio.timeout(timeout_s):
+        while not condition():
+            await asyncio.sleep(0.001)
+
+
+@pytest.mark.asyncio
+async def test_resender_backs_off_while_nothing_new_goes_out_and_starts_over_after_a_new_iterate(monkeypatch):
+    monkeypatch.setattr(runtime, "RESEND_S", 0.001)
+    monkeypatch.setattr(runtime, "RESEND_MAX_S", 0.004)
+    schedules = []  # the waits the re-sender took from each schedule it started
+
+    def recorded_delays():
+        schedules.append([])
+        for d in resend_delays():
+            schedules[-1].append(d)
+            yield d
+
+    monkeypatch.setattr(runtime, "resend_delays", recorded_delays)
+    hub = MemoryHub()
+    agent = PlaybackAgent(MemoryBus(hub), "run", 4, 10, TrackerOptions())
+    got = []
+    MemoryBus(hub).subscribe(agent.play_keys.track(agent.unit), lambda key, payload: got.append(payload))
+    agent._played, agent._history = 7, [np.array([1.0, 2.0])]
+    task = asyncio.get_running_loop().create_task(agent._resender())
+    await _until(lambda: len(got) >= 5)
+    assert len(schedules) == 1 and schedules[0][:5] == [0.001, 0.002, 0.004, 0.004, 0.004]
+    agent._publish(7, 1, np.array([1.5, 2.0]), final=False)
+    await _until(lambda: len(schedules) == 2)
+    task.cancel()
+    assert decode_track(got[-1], sender="v4")["iter"] == 1 and schedules[1][0] == 0.001
+
+
+def _subscribed(hub: MemoryHub) -> set[str]:
+    return {expr for _, expr, _ in hub.subscribers}
+
+
+def test_agent_keeps_subscriptions_of_recently_heard_vehicles_only():
+    hub = MemoryHub()
+    agent = PlaybackAgent(MemoryBus(hub), "run", 0, 10, TrackerOptions())
+    track = lambda i: agent.play_keys.track(f"v{i}")  # noqa: E731
+    agent._follow(0, np.array([1, 2]))
+    assert _subscribed(hub) == {track(1), track(2)}
+    agent._follow(8, np.array([2]))
+    agent._follow(10, np.array([3]))  # v1 last heard 10 epochs ago: kept
+    assert _subscribed(hub) == {track(1), track(2), track(3)}
+    agent._follow(11, np.array([], int))  # v1 now 11 epochs ago: dropped
+    assert _subscribed(hub) == {track(2), track(3)}

@@ -1,0 +1,97 @@
+"""`vlpnet run --engine zenoh` from the command line: outputs, bad input, and SIGINT with --processes."""
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+import zenoh
+
+from agents.net.bus import zenoh_config
+from agents.net.wire import Keys, decode_est
+from coordinator.cli.main import main
+from coordinator.distributed.launch import free_loopback_endpoint
+from coordinator.run.recording import read_recording_summary
+
+VLPNET = Path(sys.executable).with_name("vlpnet")
+
+
+def test_run_zenoh_writes_the_local_engine_outputs(tmp_path):
+    rc = main(["run", "--engine", "zenoh", "--quiet", "--out", str(tmp_path), "--set", "algorithm.max_iterations=50"])
+    assert rc == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["engine"] == "zenoh" and s["complete"] and s["iterations"] == 50
+    assert s["runtime"]["mode"] == "tasks" and set(s["runtime"]["units"]) == {"V1", "V2"}
+    assert all({"sent", "received", "dropped", "invalid", "downtime_s"} <= set(u["comms"]) for u in s["units"])
+    assert (tmp_path / "trace.csv").read_text().count("\n") == 1 + 51 * 2
+    assert read_recording_summary(tmp_path / "run.rrd")["iterations"] == 51
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--algorithm", "mle"], "runs csgp or ccgp"),
+    (["--trials", "3"], "one trial"),
+    (["--remote", "V7"], "not a unit"),
+    (["--run-id", "a/b"], "run id"),
+    (["--timeout", "0"], "must be > 0"),
+])
+def test_run_zenoh_bad_input_exits_2_with_one_line(argv, message, tmp_path, capsys):
+    assert main(["run", "--engine", "zenoh", "--out", str(tmp_path), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") <= 2
+
+
+def test_run_local_rejects_the_asynchronous_schedule(tmp_path, capsys):
+    assert main(["run", "--out", str(tmp_path), "--set", 'algorithm.schedule="asynchronous"']) == 2
+    assert "needs --engine zenoh" in capsys.readouterr().err
+
+
+def test_sigint_ends_every_process_within_5_s_and_leaves_partial_outputs(tmp_path):
+    ep, run_id = free_loopback_endpoint(), "sigint-test"
+    cmd = [str(VLPNET), "run", "--engine", "zenoh", "--processes", "--quiet", "--set", 'algorithm.schedule="synchronous"',
+           "--set", "comms.delay_ms=100", "--run-id", run_id, "--listen", ep, "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    tree: dict[int, psutil.Process] = {}
+    try:
+        iterating = threading.Event()
+        session = None
+        deadline = time.monotonic() + 180
+        while session is None and time.monotonic() < deadline:
+            try:
+                session = zenoh.open(zenoh_config(mode="client", connect=[ep]))
+            except zenoh.ZError:
+                time.sleep(0.5)
+        assert session is not None, "the run's hub never came up"
+        try:
+            sub = session.declare_subscriber(Keys(run_id).est("V2"),
+                                             lambda s: decode_est(s.payload.to_bytes())["iter"] >= 5 and iterating.set())
+            assert iterating.wait(180), "the run never iterated"
+            sub.undeclare()
+        finally:
+            session.close()
+        root = psutil.Process(proc.pid)
+        tree = {p.pid: p for p in [root, *root.children(recursive=True)]}
+        assert len(tree) >= 4  # vlpnet, the medium+beacons process, two agents
+        sent_at = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(5.0)  # reaps vlpnet itself (else it lingers as our zombie)
+        children = [p for pid, p in tree.items() if pid != proc.pid]
+        gone, alive = psutil.wait_procs(children, timeout=max(0.0, 5.0 - (time.monotonic() - sent_at)))
+        alive = [p for p in alive if p.status() != psutil.STATUS_ZOMBIE]
+        assert not alive, f"still running 5 s after SIGINT: {[p.pid for p in alive]}"
+        assert rc == 130, proc.communicate()
+    finally:
+        for p in tree.values():
+            if p.is_running():
+                p.kill()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["complete"] is False and s["runtime"]["stop_reason"] == "interrupted" and s["iterations"] >= 5
+    assert read_recording_summary(tmp_path / "run.rrd")["iterations"] == s["iterations"] + 1
+    assert not [p for p in psutil.process_iter(["cmdline"]) if run_id in " ".join(p.info["cmdline"] or [])]
