@@ -26,17 +26,13 @@ from typing import Callable, Literal
 
 import numpy as np
 
-from agents.algorithms.ccgp import ccgp_step
-from agents.algorithms.csgp import csgp_step
+from agents.algorithms.steps import STEPS, initial_step_sizes
 from anchors.estimators.base import EstimateResult, Status
 from agents.sets import LambertianSets
 
-__all__ = ["EngineOptions", "run_engine", "STEPS"]
+__all__ = ["EngineOptions", "run_engine"]
 
 FUSED_MIN_TRIALS = 64
-
-STEPS = {"csgp": csgp_step, "ccgp": ccgp_step}
-
 
 @dataclass(frozen=True)
 class EngineOptions:
@@ -51,12 +47,6 @@ class EngineOptions:
     max_iterations: int = 1000
     record_history: bool = False
     kernel: Literal["auto", "fused", "steps"] = "auto"  # fused: agents.batched.kernel; steps: the step functions
-
-
-def initial_step_sizes(algorithm: str, trials: int, units: int, lambda0: float) -> np.ndarray:
-    """lambda^(0) for every unit: one per unit for CSGP, a (nc, c) pair for CCGP."""
-    shape = (trials, units) if algorithm == "csgp" else (trials, units, 2)
-    return np.full(shape, float(lambda0))
 
 
 def _iterate(sets: LambertianSets, z: np.ndarray, lam: np.ndarray, opts: EngineOptions):

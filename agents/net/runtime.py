@@ -38,7 +38,7 @@ import numpy as np
 
 from agents.net.agent_spec import AgentSpec, local_network
 from agents.net.bus import Bus
-from agents.batched.engine import STEPS, initial_step_sizes
+from agents.algorithms.steps import STEPS, initial_step_sizes
 from agents.net.impairments import Impairments, impairment_rng
 from agents.net.neighbours import NeighbourTable
 from agents.sets import LambertianSets, build_sets, with_heights

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from agents.batched.engine import STEPS, EngineOptions, run_engine
+from agents.algorithms.steps import STEPS
+from agents.batched.engine import EngineOptions, run_engine
 from agents.sets import build_sets
 from anchors.estimators.base import Status
 from channel.links import link_gains
