@@ -12,7 +12,8 @@ Models (thesis Sec. 5.5, spec/seed004_ch5.md §5):
   nominal hardware the estimators assume; the gains themselves change, not just the noise.
 
 Randomness: every link of every epoch has its own stream, a ``numpy.random.Generator`` seeded by
-``SeedSequence(seed, spawn_key=(epoch, pd, emitter))``. Trial t of a link is draw t of that
+``SeedSequence(seed, spawn_key=(epoch, pd, emitter))`` (``channel.streams`` lists every other
+stream). Trial t of a link is draw t of that
 stream, so (i) a run with more trials extends a shorter one, (ii) adding or dropping other links
 leaves a link's noise unchanged (cooperative and non-cooperative runs share the ceiling noise),
 and (iii) the medium of the distributed runtime draws exactly what the local engine draws.
@@ -29,6 +30,7 @@ import numpy as np
 from channel.lambertian import los_gain
 from channel.links import link_vectors
 from channel.network import Network
+from channel.streams import MISMATCH_HARDWARE, stream
 
 __all__ = [
     "NoiseModel", "GaussianNoise", "ExponentialNoise", "ShotThermalNoise", "OutlierNoise", "MismatchNoise",
@@ -39,8 +41,7 @@ __all__ = [
 def link_streams(seed: int, epoch: int, link_pd: np.ndarray, link_emitter: np.ndarray) -> list[np.random.Generator]:
     """One independent Generator per link, keyed by (seed, epoch, pd index, emitter index)."""
     return [
-        np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(epoch, int(p), int(e)))))
-        for p, e in zip(link_pd, link_emitter)
+        stream(seed, epoch, p, e) for p, e in zip(link_pd, link_emitter)
     ]
 
 
@@ -242,11 +243,6 @@ class OutlierNoise:
 
 # --- hardware mismatch ------------------------------------------------------------------------
 
-# spawn_key (_MISMATCH_KEY, emitter): a key shape that neither the link streams (epoch, pd,
-# emitter) nor the MLE's (2**31,) use, so the hardware streams never coincide with them
-_MISMATCH_KEY = 2**30
-
-
 @runtime_checkable
 class TransformsGains(Protocol):
     """A noise model that also changes the noiseless gains the medium sees (its own hardware)."""
@@ -268,8 +264,8 @@ class MismatchNoise:
     (a tolerance: mean factor 1, variance fraction^2 / 3), and with ``"fixed"`` u = v = 1 (a
     systematic miscalibration by exactly that fraction). The true gains are then eq. 5.6 with the
     perturbed P_T and m, and ``base`` adds its noise on top of them. Each emitter draws (u, v)
-    for trial t as row t of its own stream, SeedSequence(seed, spawn_key=(2**30, e)): hardware does
-    not change from epoch to epoch, and the base noise stays the same stream-for-stream as without
+    for trial t as row t of its own stream, (seed, MISMATCH_HARDWARE, e) in ``channel.streams``:
+    hardware does not change from epoch to epoch, and the base noise stays the same stream-for-stream as without
     mismatch.
     """
 
@@ -284,7 +280,7 @@ class MismatchNoise:
         u = np.ones((trials, n_emitters, 2))
         if self.perturbation == "random":
             for e in range(n_emitters):  # one stream per emitter (setup, not a hot path)
-                g = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_MISMATCH_KEY, e)))
+                g = stream(seed, MISMATCH_HARDWARE, e)
                 u[:, e] = g.uniform(-1.0, 1.0, (trials, 2))
         return 1.0 + self.power_fraction * u[..., 0], 1.0 + self.order_fraction * u[..., 1]
 

@@ -12,15 +12,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.net.agent_spec import CommsParams
+from channel.streams import RECEIVE_IMPAIRMENTS, stream
 
 __all__ = ["Impairments", "Delivery", "impairment_rng"]
 
-_STREAM_KEY = 2**31 + 1  # a spawn key the link streams (channel.noise) never use
-
-
 def impairment_rng(seed: int, unit_index: int, incarnation: int = 0) -> np.random.Generator:
     """The receive-side stream of one unit (one per restart, so a rejoin draws afresh)."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_STREAM_KEY, unit_index, incarnation)))
+    return stream(seed, RECEIVE_IMPAIRMENTS, unit_index, incarnation)
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from channel.pose.receiver import rotation_errors
 from channel.pose.bounds import PoseBound, pointing_crb, pose_crb
 from coordinator.scenario.pose_problem import PoseSetup, draw_pose_measurements, pose_setup
 from coordinator.scenario.model import Scenario, ScenarioError
+from channel.streams import LOCATE_ESTIMATOR, stream
 
 __all__ = ["LocatePoint", "LocateOutcome", "run_locate", "pose_bound", "pose_errors", "estimator_rng", "status_counts",
            "unknown_orientation_bounds",
@@ -54,8 +55,8 @@ class LocateOutcome:
 
 
 def estimator_rng(seed: int, point: int, batch: int) -> np.random.Generator:
-    """The estimator's own stream for one batch (spawn keys the link streams never use)."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31 + 1, point, batch)))
+    """The estimator's own stream for one batch (``channel.streams.LOCATE_ESTIMATOR``)."""
+    return stream(seed, LOCATE_ESTIMATOR, point, batch)
 
 
 def pose_bound(setup: PoseSetup) -> PoseBound:

@@ -33,11 +33,11 @@ from channel.vehicular.links import epoch_network
 from channel.vehicular.vehicles import Fleet
 from coordinator.playback.scenario import PlaybackScenario
 from coordinator.playback.trajectories import Trajectories
+from channel.streams import ODOMETRY, stream
 
 __all__ = ["Playback", "ModeTrack", "EngineFactory", "local_engine"]
 
 EngineFactory = Callable[[int, TrackerOptions], PlaybackEngine]
-_ODOMETRY_KEY = 2**32 - 1  # spawn-key slot of the odometry streams, apart from every (pd, emitter)
 
 
 def local_engine(n_vehicles: int, options: TrackerOptions) -> PlaybackEngine:
@@ -129,7 +129,7 @@ class Playback:
         meas = draw_measurements(net, truth, noise, seed=self.seed, trials=1, epoch=k)[0]
         dt = float(tr.times_s[k] - tr.times_s[k - 1]) if k else 0.0
         previous = tr.centre_xy[k - 1] if k else centre
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(k, _ODOMETRY_KEY)))
+        rng = stream(self.seed, k, ODOMETRY)
         speed, heading = odometry_from_motion(
             np.where(np.isfinite(previous), previous, centre), centre, dt if dt > 0 else 1.0, rng,
             speed_sigma_mps=s.tracking.speed_sigma_mps, heading_sigma_rad=math.radians(s.tracking.heading_sigma_deg))

@@ -49,6 +49,7 @@ from coordinator.scenario.model import (
     _Model,
 )
 from coordinator.playback.trajectories import Trajectories, highway, intersection, platoon
+from channel.streams import TRAJECTORIES, stream
 
 __all__ = ["PlaybackScenario", "load_playback_scenario", "playback_scenario_from_dict"]
 
@@ -281,7 +282,7 @@ class PlaybackScenario:
                 return read_fcd(path, self.lengths, default_type=t.default_type)
             except FcdError as exc:
                 raise ScenarioError(exc.source, f"line {exc.line}", exc.problem) from None
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(2**32 - 2,)))
+        rng = stream(self.seed, TRAJECTORIES)
         common = dict(duration_s=t.duration_s, rate_hz=t.rate_hz, vehicle_type=t.default_type)
         length = self.lengths[t.default_type]
         if t.generator == "highway":

@@ -9,6 +9,7 @@ from anchors.estimators.registry import make_pose_estimator
 from anchors.initialisation import POSE_INITIALISERS, pose_start
 from coordinator.scenario.pose_problem import pose_setup, scatter_links
 from coordinator.scenario.model import Scenario, ScenarioError
+from channel.streams import POSE_STARTS, stream
 
 __all__ = ["pose_initial"]
 
@@ -25,7 +26,7 @@ def pose_initial(scenario: Scenario, measurements: np.ndarray, init: str) -> np.
         except ScenarioError:
             continue
         y, _ = scatter_links(scenario, setup, measurements)
-        rng = np.random.default_rng(np.random.SeedSequence(scenario.seed, spawn_key=(2**31 + 2, j)))
+        rng = stream(scenario.seed, POSE_STARTS, j)
         try:
             z0[:, j] = pose_start(estimator, setup.problem, y, rng=rng, dim=dim)
         except ValueError as exc:  # e.g. PASS on a unit with several PDs

@@ -24,6 +24,7 @@ from channel.links import link_gains
 from channel.measurements import draw_measurements
 from coordinator.run.metrics import position_errors
 from coordinator.scenario.model import Scenario
+from channel.streams import MLE_STARTS, stream
 
 __all__ = ["RunSpec", "RunOutcome", "Problem", "ESTIMATORS", "run_local", "bounds", "mle_rng", "initial_estimates"]
 
@@ -134,8 +135,8 @@ def bounds(scenario: Scenario, dim: int | None = None) -> tuple[np.ndarray, np.n
 
 
 def mle_rng(seed: int) -> np.random.Generator:
-    """The multistart MLE's own stream (a spawn key the link streams never use)."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31,)))
+    """The multistart MLE's own stream (``channel.streams.MLE_STARTS``)."""
+    return stream(seed, MLE_STARTS)
 
 
 def initial_estimates(scenario: Scenario, measurements: np.ndarray) -> np.ndarray:
