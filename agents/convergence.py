@@ -1,8 +1,8 @@
 """Convergence classification of iterative runs: converged, limit cycle, stalled or diverged.
 
 Pure numpy, no I/O: the in-process engine's results, the distributed runtime's traces and the CLI
-all classify with ``classify_runs``. The thesis proves convergence only in the consistent case
-(spec §4.7, Props. 1-4); with Gaussian noise CCGP can limit-cycle (footnote 8), so a fixed
+all classify with ``classify_runs``. Keskin 2018 proves convergence only in the consistent case
+(Props. 1-4); with Gaussian noise CCGP can limit-cycle (footnote 8), so a fixed
 iteration budget needs telling "still converging" apart from "circling for ever".
 
 Per trial the detector looks at the step norms s_n = ||x^(n) - x^(n-1)|| (the stacked vector of
@@ -41,7 +41,12 @@ __all__ = ["Convergence", "ConvergenceReport", "classify_runs"]
 
 
 class Convergence(IntEnum):
-    """How one run ended."""
+    """How one run ended, judged from its trajectory.
+
+    The one place that says "limit cycle": ``anchors.estimators.base.Status`` records only why an
+    estimator stopped (delta rule, cap, non-finite iterate), and a limit cycle is not a stopping
+    reason but a reading of the iterates after a run hit its cap.
+    """
 
     CONVERGED = 0
     LIMIT_CYCLE = 1

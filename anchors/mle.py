@@ -1,4 +1,4 @@
-"""Centralised multistart maximum-likelihood baseline (thesis eq. 5.9), cooperative or not.
+"""Centralised multistart maximum-likelihood baseline (Keskin 2018, eq. 5.9), cooperative or not.
 
     x_ML = argmin_x sum_links (P^ - alpha(x))^2 / sigma^2                         (eq. 5.9)
 
@@ -10,8 +10,8 @@ eq. 5.9 separates and each unit is solved on its own, with its own multistart.
 Each local solve is scipy's bounded trust-region-reflective least squares on the room box with
 the analytic Jacobian of r = (P^ - alpha) / sigma: dr/dx_rx = -grad/sigma and, for a cooperative
 link, dr/dx_tx = +grad/sigma (eqs. 5.104-5.105, 2-D keeps the x, y columns). The lowest-cost of
-``n_starts`` starts drawn uniformly in the box wins [thesis Sec. 5.5: 100 starts in [0, 10] m per
-axis; spec §5 [choice]: TRF with the analytic Jacobian]. A link out of view has alpha = 0 and a
+``n_starts`` starts drawn uniformly in the box wins [Keskin 2018, Sec. 5.5: 100 starts in
+[0, 10] m per axis; [choice] TRF with the analytic Jacobian]. A link out of view has alpha = 0 and a
 zero gradient (channel/lambertian.py), so a start where links are out of view can stall; that is
 part of this baseline and is left to the multistart.
 """
@@ -20,11 +20,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from anchors.estimators.base import EstimateResult, Status
+from anchors.estimators.constraints import Boolean, Constraint, Interval, OneOf, TupleOf, Validated
 from channel.lambertian import los_gain, los_gain_gradient
 from channel.network import Network
 
@@ -132,8 +134,12 @@ def _multistart(problem: _Problem, p_hat: np.ndarray, starts: np.ndarray, upper:
     return best_z, best_cost, nfev
 
 
-class MultistartMLE:
+@dataclass(frozen=True, kw_only=True, eq=False)
+class MultistartMLE(Validated):
     """Multistart maximum-likelihood estimator of eq. 5.9 (the centralised baseline).
+
+    A frozen keyword-only dataclass of its parameters, checked against ``PARAMETER_CONSTRAINTS``
+    when it is built (as the pose estimators, ``anchors.estimators.base.PoseEstimator``).
 
     Parameters
     ----------
@@ -145,15 +151,21 @@ class MultistartMLE:
     ftol, xtol : tolerances of ``scipy.optimize.least_squares``.
     """
 
-    def __init__(self, *, n_starts: int = 100, cooperative: bool = True, dim: int = 2,
-                 room: tuple[float, float, float] | np.ndarray = (10.0, 10.0, 5.0),
-                 ftol: float = 1e-6, xtol: float = 1e-6) -> None:
-        self.n_starts = n_starts
-        self.cooperative = cooperative
-        self.dim = dim
-        self.room = room
-        self.ftol = ftol
-        self.xtol = xtol
+    n_starts: int = 100
+    cooperative: bool = True
+    dim: int = 2
+    room: tuple[float, float, float] | np.ndarray = (10.0, 10.0, 5.0)
+    ftol: float = 1e-6
+    xtol: float = 1e-6
+
+    PARAMETER_CONSTRAINTS: ClassVar[dict[str, Constraint]] = {
+        "n_starts": Interval(int, 1, None),
+        "cooperative": Boolean(),
+        "dim": OneOf((2, 3)),
+        "room": TupleOf(Interval(float, 0, None, closed="neither"), 3),
+        "ftol": Interval(float, 0, None, closed="neither"),
+        "xtol": Interval(float, 0, None, closed="neither"),
+    }
 
     def estimate(self, network: Network, measurements: np.ndarray, sigma_w: np.ndarray,
                  heights: np.ndarray | None, *, rng: np.random.Generator,
@@ -170,7 +182,6 @@ class MultistartMLE:
         over all local solves of the trial; cost = the eq. 5.9 objective at the estimate (over the
         ceiling links only when non-cooperative); status = Status.SOLVED.
         """
-        self._check_parameters()
         n_units, n_links = network.n_units, network.n_links
         measurements = np.asarray(measurements, dtype=float)
         if measurements.ndim != 2 or measurements.shape[1] != n_links or measurements.shape[0] < 1:
@@ -198,20 +209,6 @@ class MultistartMLE:
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         return self._estimate(network, measurements, sigma_w, heights, rng=rng, progress=progress)
-
-    def _check_parameters(self) -> None:
-        n_starts = self.n_starts
-        if isinstance(n_starts, bool) or not isinstance(n_starts, (int, np.integer)) or n_starts < 1:
-            raise ValueError(f"n_starts must be an int >= 1, got {n_starts!r}")
-        if self.dim not in (2, 3):
-            raise ValueError(f"dim must be 2 or 3, got {self.dim!r}")
-        room = np.asarray(self.room, dtype=float)
-        if room.shape != (3,) or not np.all(np.isfinite(room) & (room > 0)):
-            raise ValueError(f"room must be 3 finite positive lengths, got {self.room!r}")
-        for name in ("ftol", "xtol"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
 
     def _estimate(self, network: Network, measurements: np.ndarray, sigma_w: np.ndarray,
                   heights: np.ndarray, *, rng: np.random.Generator,

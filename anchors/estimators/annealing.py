@@ -1,6 +1,6 @@
-"""Simulated annealing over alpha = [x; u], the PASS paper's baseline [25] (seed 002, Table I).
+"""Simulated annealing over alpha = [x; u], the PASS paper's baseline [25] (Zhou et al. 2018, Table I).
 
-Independent chains with a Gaussian random-walk proposal [default A12: std 0.3 m for x, 0.1 for u];
+Independent chains with a Gaussian random-walk proposal [default: std 0.3 m for x, 0.1 for u];
 a better proposal is accepted, a worse one with p_a = exp(-Tem k), Tem = 0.5 (Table I). The
 estimate is the best state visited by any chain. [default] 200 chains x 50 iterations, the budget
 of PASS and PSO (Table I lists N_S = 140; pass ``chains = 140`` for the literal setting).
@@ -8,9 +8,12 @@ of PASS and PSO (Table I lists N_S = 140; pass ``chains = 140`` for the literal 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem
+from anchors.estimators.constraints import Interval
 from anchors.estimators.pointing_search import (
     check_problem,
     log_likelihood,
@@ -22,6 +25,7 @@ from anchors.estimators.pointing_search import (
 __all__ = ["SimulatedAnnealing"]
 
 
+@dataclass(frozen=True, kw_only=True)
 class SimulatedAnnealing(PoseEstimator):
     """Parallel-chain simulated annealing.
 
@@ -33,14 +37,19 @@ class SimulatedAnnealing(PoseEstimator):
     record_history : keep the per-iteration best state and the chains.
     """
 
-    def __init__(self, *, chains: int = 200, iterations: int = 50, temperature: float = 0.5, step_x: float = 0.3,
-                 step_u: float = 0.1, record_history: bool = False) -> None:
-        self.chains = chains
-        self.iterations = iterations
-        self.temperature = temperature
-        self.step_x = step_x
-        self.step_u = step_u
-        self.record_history = record_history
+    chains: int = 200
+    iterations: int = 50
+    temperature: float = 0.5
+    step_x: float = 0.3
+    step_u: float = 0.1
+
+    PARAMETER_CONSTRAINTS = {
+        "chains": Interval(int, 1, None),
+        "iterations": Interval(int, 1, None),
+        "temperature": Interval(float, 0, None),
+        "step_x": Interval(float, 0, None),
+        "step_u": Interval(float, 0, None),
+    }
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         check_problem(problem)

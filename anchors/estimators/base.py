@@ -1,5 +1,6 @@
-"""One result record for every estimator: the cooperative algorithms, the MLE and the
-single-receiver estimators (after scipy's OptimizeResult and pymanopt's result dataclass).
+"""One result record for every estimator: the cooperative algorithms (the batched engine, the
+csgp-ml refinement), the multistart MLE and the single-receiver pose estimators (after scipy's
+OptimizeResult and pymanopt's result dataclass).
 
 Results are batched: a single trial is ``trials = 1``; there is no second code path.
 """
@@ -8,20 +9,28 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import IntEnum
+from typing import ClassVar
 
 import numpy as np
 
+from anchors.estimators.constraints import Boolean, Constraint, Validated
 from channel.pose.receiver import PoseModel
 
 __all__ = ["Status", "STATUS_MESSAGES", "EstimateResult", "PoseProblem", "PoseEstimator"]
 
 
 class Status(IntEnum):
-    """Why an iterative estimator stopped (one code per trial)."""
+    """Why an estimator stopped (one code per trial).
+
+    These are stopping reasons, known when the run ends. Whether a run that hit the iteration cap
+    was circling in a limit cycle, still converging or drifting is a judgement about its whole
+    trajectory: ``agents.convergence.Convergence`` (from ``classify_runs``) is the one place that
+    says "limit cycle". No estimator stops because of a cycle, so Status has no such code (the
+    former value 2 stays unused, so stored codes keep their meaning).
+    """
 
     DELTA_REACHED = 0
     MAX_ITERATIONS = 1
-    LIMIT_CYCLE = 2
     NON_FINITE = 3
     SOLVED = 4  # a non-iterative or externally solved estimate (e.g. the multistart MLE)
     DEGENERATE = 5  # the geometry cannot determine the unknowns; the estimate is only a fallback
@@ -30,7 +39,6 @@ class Status(IntEnum):
 STATUS_MESSAGES = {
     Status.DELTA_REACHED: "the squared step fell below delta",
     Status.MAX_ITERATIONS: "the iteration cap was reached",
-    Status.LIMIT_CYCLE: "the iterates settled into a limit cycle",
     Status.NON_FINITE: "a non-finite iterate appeared; the last finite one is returned",
     Status.SOLVED: "the solver returned its best estimate",
     Status.DEGENERATE: "too few usable links for the unknowns: the estimate is a fallback, not a fix",
@@ -47,7 +55,8 @@ class EstimateResult:
     iterations : (trials,) int, iterations run.
     status : (trials,) int, ``Status`` codes.
     projections : (trials,) int, gradient-projector evaluations (Armijo trials included).
-    residuals : (iterations_max,) or None, the average residual of eq. 5.103 per iteration.
+    residuals : (iterations_max,) or None, the average residual per iteration (Keskin 2018,
+        eq. 5.103).
     history : (iterations_max + 1, trials, units, dim) or None, kept if ``record_history``.
     cost : (trials,) or None, the final objective where the estimator has one.
     extras : estimator-specific arrays (e.g. rotations of a pose estimator).
@@ -76,13 +85,13 @@ class EstimateResult:
 
 @dataclass(frozen=True, eq=False)
 class PoseProblem:
-    """One receiver to localise from the anchors alone (seeds 001 and 002).
+    """One receiver to localise from the anchors alone (Shen, Li, Steendam 2020; Zhou et al. 2018).
 
     Attributes
     ----------
     model : ``channel.pose.receiver.PoseModel``, the receiver (body frame) and the LEDs it may hear.
-    observed : (pds, leds) bool, the links that are measured (all pairs in seed 001, the lit set
-        Omega_R in seed 002).
+    observed : (pds, leds) bool, the links that are measured (all pairs in Shen et al. 2020, the
+        lit set Omega_R in Zhou et al. 2018).
     sigma_w : W, the noise std of every measurement (known to the estimator).
     room : (3,) m, the room is the box [0, room].
     height_m : the receiver's height if known (the trilateration baseline needs it), else None.
@@ -106,20 +115,26 @@ class PoseProblem:
             raise ValueError(f"room must be 3 positive sizes, got {self.room}")
 
 
-class PoseEstimator:
-    """Shared interface of the single-receiver pose estimators (STYLE.md §1).
+@dataclass(frozen=True, kw_only=True)
+class PoseEstimator(Validated):
+    """Shared interface of the single-receiver pose estimators.
 
-    Parameters are keyword-only constructor arguments, stored as given. ``estimate`` checks its
-    inputs and calls ``_estimate``, which subclasses implement and which does no checks. Results
-    carry x (trials, 1, 3) m, ``extras["rotation"]`` (trials, 3, 3), ``extras["pointing"]``
-    (trials, 3) (the world axis of the receiver, R n0), the cost 1/2 ||y - h||^2 / sigma^2 and, with
+    Each estimator is a frozen keyword-only dataclass of its parameters, which declares a
+    constraint for every one in ``PARAMETER_CONSTRAINTS`` (merged along the bases); a bad value
+    raises ValueError naming it when the estimator is built. ``estimate`` checks its inputs and
+    calls ``_estimate``, which subclasses implement and which does no checks. Results carry x
+    (trials, 1, 3) m, ``extras["rotation"]`` (trials, 3, 3), ``extras["pointing"]`` (trials, 3)
+    (the world axis of the receiver, R n0), the cost 1/2 ||y - h||^2 / sigma^2 and, with
     ``record_history``, per-iteration ``history`` (iterations+1, trials, 1, 3) and
     ``extras["rotation_history"]`` (iterations+1, trials, 3, 3).
     """
 
+    record_history: bool = False
+
+    PARAMETER_CONSTRAINTS: ClassVar[dict[str, Constraint]] = {"record_history": Boolean()}
+
     def estimate(self, measurements: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         """Estimate the pose from measurements (trials, pds, leds) W (unobserved entries ignored)."""
-        self._check_params()
         if not isinstance(problem, PoseProblem):
             raise TypeError(f"problem must be a PoseProblem, got {type(problem).__name__}")
         y = np.asarray(measurements, dtype=float)
@@ -136,20 +151,3 @@ class PoseEstimator:
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         raise NotImplementedError
-
-    def _check_params(self) -> None:
-        """Every numeric parameter must be finite and >= 0, counts >= 1 (ValueError naming it)."""
-        for name, value in vars(self).items():
-            values = value if isinstance(value, tuple) else (value,)
-            for v in values:
-                if isinstance(v, bool) or not isinstance(v, int | float):
-                    continue
-                if not np.isfinite(v) or v < 0 or (isinstance(v, int) and v < 1 and name not in self._may_be_zero):
-                    raise ValueError(f"{type(self).__name__}: parameter {name}={value!r} must be a finite number >= "
-                                     f"{0 if isinstance(v, float) or name in self._may_be_zero else 1}")
-
-    _may_be_zero: frozenset[str] = frozenset({"halvings"})
-
-    def __repr__(self) -> str:
-        params = ", ".join(f"{k}={v!r}" for k, v in vars(self).items())
-        return f"{type(self).__name__}({params})"

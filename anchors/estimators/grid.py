@@ -1,4 +1,5 @@
-"""Grid search over alpha = [x; u] at a fixed evaluation budget (seed 002's BFS-aided MLE, scaled).
+"""Grid search over alpha = [x; u] at a fixed evaluation budget (the BFS-aided MLE of Zhou et al.
+2018, scaled).
 
 The paper's brute-force search uses 50 points per dimension over 6-D (50^6 ~ 1.6e10 evaluations,
 129437 s) and leaves it out of its figures (footnote 5). [default] Here the grid spends the budget
@@ -9,9 +10,12 @@ the best grid point.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem
+from anchors.estimators.constraints import Interval
 from anchors.estimators.pointing_search import check_problem, log_likelihood, pointing_estimate
 
 __all__ = ["GridSearch", "hemisphere_directions"]
@@ -28,6 +32,7 @@ def hemisphere_directions(n: int) -> np.ndarray:
     return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=-1)
 
 
+@dataclass(frozen=True, kw_only=True)
 class GridSearch(PoseEstimator):
     """Exhaustive search over a regular position grid times a set of directions.
 
@@ -38,11 +43,11 @@ class GridSearch(PoseEstimator):
     record_history : keep the one-point history.
     """
 
-    def __init__(self, *, n_xy: int = 10, n_z: int = 5, n_u: int = 20, record_history: bool = False) -> None:
-        self.n_xy = n_xy
-        self.n_z = n_z
-        self.n_u = n_u
-        self.record_history = record_history
+    n_xy: int = 10
+    n_z: int = 5
+    n_u: int = 20
+
+    PARAMETER_CONSTRAINTS = {"n_xy": Interval(int, 1, None), "n_z": Interval(int, 1, None), "n_u": Interval(int, 1, None)}
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         check_problem(problem)

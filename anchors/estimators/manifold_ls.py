@@ -1,11 +1,11 @@
-"""Least squares on SO(3) x R^3 for the pose model of seed 001: cost, Gauss-Newton, line search.
+"""Least squares on SO(3) x R^3 for the pose model of Shen, Li, Steendam 2020: cost, Gauss-Newton, line search.
 
 f(r, R) = 1/2 ||y - h(r, R)||^2 / sigma_w^2 over the observed links (the negative log-likelihood of
 eqs. 8-10 up to a constant). The Gauss-Newton step of eqs. 11 and 15 is
-Delta = -(grad h)^+ (h - y), applied as r + alpha Delta_r, exp((alpha Delta_R)^) R. [default, spec
-§4.1] alpha = 1 halved until f decreases (at most 20 halvings), ||alpha Delta_R|| capped at pi,
+Delta = -(grad h)^+ (h - y), applied as r + alpha Delta_r, exp((alpha Delta_R)^) R. [default]
+alpha = 1 halved until f decreases (at most 20 halvings), ||alpha Delta_R|| capped at pi,
 stop at ||Delta|| < 1e-10 or after the iteration cap. All trials move together; a finished trial
-is frozen. ``columns = 3`` fixes R (the position-only baseline of spec §4.4).
+is frozen. ``columns = 3`` fixes R (the position-only baseline BAS of the same paper).
 """
 
 from __future__ import annotations

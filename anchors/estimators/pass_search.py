@@ -1,30 +1,33 @@
-"""PASS: particle-assisted stochastic search for joint position and orientation (seed 002, Alg. 1).
+"""PASS: particle-assisted stochastic search for joint position and orientation.
 
-Zhou et al. 2018, Sec. III (spec/seed002.md §2). Each of N_S particles alpha_k(n) = [x; u] carries
+Zhou et al. 2018, Sec. III and Algorithm 1. Each of N_S particles alpha_k(n) = [x; u] carries
 its belief phi = p(z | alpha) (eq. 14). Per iteration k:
 
 - estimate (eq. 30): the belief-weighted mean of the particles (softmax of the log-likelihoods);
 - global best alpha^GB (eq. 13); local best alpha^LB(n) among N_D detection points (eq. 15) placed
   on a sphere of radius L1 around x (eqs. 17-18) and on a circle of radius L2 around u in the plane
-  normal to u (eqs. 19-23, with atan2 for the azimuth [fix A11]);
+  normal to u (eqs. 19-23, with atan2 for the azimuth [fix]);
 - evolution d_k = lambda0 d_{k-1} + lambda1 (alpha^GB - alpha) + lambda2 (alpha^LB - alpha)
   (eqs. 11-12) and candidate alpha^b = alpha + L0 d_k + mu, mu ~ N(0, H^-1) (eqs. 9, 24), with
-  poorer particles getting more randomness [default A2: std by belief rank q, sigma_x =
+  poorer particles getting more randomness [default: std by belief rank q, sigma_x =
   0.01 + 0.99 q m, sigma_u = 0.005 + 0.295 q];
 - stochastic update (eqs. 25-29): a better candidate is accepted; a worse one with
   p_a = exp(-k (1 - phi^b / phi) / T(phi)), T(phi) / phi = c1 exp(-c2 phi / phi*), computed from
   log-likelihood ratios.
 
-[defaults A3, A4] L1(k) = 0.9 / sqrt(k) m, L2(k) = 0.5 / sqrt(k), K = 50 iterations. Table I:
+[defaults] L1(k) = 0.9 / sqrt(k) m, L2(k) = 0.5 / sqrt(k), K = 50 iterations. Table I:
 lambda = (0.1, 0.4, 0.6), L0 = 0.8, N_S = 20, N_D = 9, c1 = 2, c2 = 0.1. Cost: N_S (N_D + 1) = 200
 likelihood evaluations per iteration.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem
+from anchors.estimators.constraints import Interval, TupleOf
 from anchors.estimators.pointing_search import (
     check_problem,
     log_likelihood,
@@ -40,7 +43,7 @@ def detection_directions(u: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """(..., n_d, 3) Lambda g: unit vectors normal to u (..., 3) at angles theta (..., n_d) (eqs. 19-23).
 
     Lambda g = R_z(rho) [g1 cos psi, g2, -g1 sin psi] with psi the polar angle and rho the azimuth
-    of u (atan2 [fix A11]), g = [cos theta, sin theta, 0].
+    of u (atan2 [fix]), g = [cos theta, sin theta, 0].
     """
     norm = np.linalg.norm(u, axis=-1)
     psi = np.arccos(np.clip(u[..., 2] / norm, -1.0, 1.0))[..., None]
@@ -57,8 +60,9 @@ def acceptance_probability(k: int, ll_candidate, ll_current, ll_best, c1: float,
     return np.exp(-k * (1.0 - ratio) / (c1 * np.exp(-c2 * rel)))  # eq. 27
 
 
+@dataclass(frozen=True, kw_only=True)
 class Pass(PoseEstimator):
-    """Particle-assisted stochastic search (seed 002, Algorithm 1, Table I defaults).
+    """Particle-assisted stochastic search (Zhou et al. 2018, Algorithm 1, Table I defaults).
 
     Parameters
     ----------
@@ -71,22 +75,31 @@ class Pass(PoseEstimator):
     record_history : keep the per-iteration estimate and the particles.
     """
 
-    def __init__(self, *, particles: int = 20, detections: int = 9, iterations: int = 50,
-                 lambdas: tuple[float, float, float] = (0.1, 0.4, 0.6), step: float = 0.8, radius_x: float = 0.9,
-                 radius_u: float = 0.5, c1: float = 2.0, c2: float = 0.1, sigma_x: tuple[float, float] = (0.01, 1.0),
-                 sigma_u: tuple[float, float] = (0.005, 0.3), record_history: bool = False) -> None:
-        self.particles = particles
-        self.detections = detections
-        self.iterations = iterations
-        self.lambdas = lambdas
-        self.step = step
-        self.radius_x = radius_x
-        self.radius_u = radius_u
-        self.c1 = c1
-        self.c2 = c2
-        self.sigma_x = sigma_x
-        self.sigma_u = sigma_u
-        self.record_history = record_history
+    particles: int = 20
+    detections: int = 9
+    iterations: int = 50
+    lambdas: tuple[float, float, float] = (0.1, 0.4, 0.6)
+    step: float = 0.8
+    radius_x: float = 0.9
+    radius_u: float = 0.5
+    c1: float = 2.0
+    c2: float = 0.1
+    sigma_x: tuple[float, float] = (0.01, 1.0)
+    sigma_u: tuple[float, float] = (0.005, 0.3)
+
+    PARAMETER_CONSTRAINTS = {
+        "particles": Interval(int, 1, None),
+        "detections": Interval(int, 1, None),
+        "iterations": Interval(int, 1, None),
+        "lambdas": TupleOf(Interval(float, 0, None), 3),
+        "step": Interval(float, 0, None),
+        "radius_x": Interval(float, 0, None),
+        "radius_u": Interval(float, 0, None),
+        "c1": Interval(float, 0, None),
+        "c2": Interval(float, 0, None),
+        "sigma_x": TupleOf(Interval(float, 0, None), 2),
+        "sigma_u": TupleOf(Interval(float, 0, None), 2),
+    }
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         check_problem(problem)
@@ -119,7 +132,7 @@ class Pass(PoseEstimator):
                                  np.take_along_axis(ud, pick[..., None, None], 2)[:, :, 0]], axis=-1)
             alpha = np.concatenate([x, u], axis=-1)
             d = l0 * d + l1 * (gb - alpha) + l2 * (lb - alpha)  # eq. 12
-            # random transition by belief rank (eq. 24, [default A2]); rank 0 = best
+            # random transition by belief rank (eq. 24, [default]); rank 0 = best
             q = rank_q[np.argsort(np.argsort(-ll, axis=1), axis=1)][..., None]
             std_x = self.sigma_x[0] + (self.sigma_x[1] - self.sigma_x[0]) * q
             std_u = self.sigma_u[0] + (self.sigma_u[1] - self.sigma_u[0]) * q

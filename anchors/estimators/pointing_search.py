@@ -1,9 +1,9 @@
-"""Shared pieces of the seed 002 searches (PASS, PSO, SA, grid) over alpha = [x; u].
+"""Shared pieces of the searches of Zhou et al. 2018 (PASS, PSO, SA, grid) over alpha = [x; u].
 
 The objective is the log-likelihood of eqs. 7-8 over the lit set Omega_R (the observed links),
 log p(z | alpha) = -1/2 sum ((z - h(alpha)) / sigma)^2, evaluated for whole batches of candidates
-(trials, candidates, 3). Feasibility [default A6]: x is clipped into the room and u renormalised
-after every move; initial states are uniform in the room and on the upper hemisphere [default A5].
+(trials, candidates, 3). Feasibility [default]: x is clipped into the room and u renormalised
+after every move; initial states are uniform in the room and on the upper hemisphere [default].
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ __all__ = ["log_likelihood", "project", "random_states", "rotation_to", "pointin
 
 
 def check_problem(problem: PoseProblem) -> None:
-    """ValueError unless the problem is the one-PD model of seed 002."""
+    """ValueError unless the problem is the one-PD model of Zhou et al. 2018."""
     check_pointing_model(problem.model)
 
 
@@ -31,7 +31,7 @@ def log_likelihood(problem: PoseProblem, y: np.ndarray, x: np.ndarray, u: np.nda
 
 
 def project(x: np.ndarray, u: np.ndarray, room: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Clip x into [0, room] and renormalise u (a zero u becomes n0) [default A6]."""
+    """Clip x into [0, room] and renormalise u (a zero u becomes n0) [default]."""
     norm = np.linalg.norm(u, axis=-1, keepdims=True)
     u = np.where(norm > 1e-12, u / np.where(norm > 1e-12, norm, 1.0), UP)
     return np.clip(x, 0.0, room), u

@@ -14,8 +14,8 @@ from anchors.estimators.base import EstimateResult, PoseProblem, Status
 
 __all__ = ["pose_result", "lit_link_count", "flag_degenerate", "UP"]
 
-UP = np.array([0.0, 0.0, 1.0])  # n0, the receiver's reference normal (seed 001 §1.1)
-_LIT_SIGMAS = 3.0  # a link counts as lit above 3 sigma_w (the DLT gate of seed 001 §4.3)
+UP = np.array([0.0, 0.0, 1.0])  # n0, the receiver's reference normal (Shen, Li, Steendam 2020, Sec. II)
+_LIT_SIGMAS = 3.0  # a link counts as lit above 3 sigma_w (the gate of the DLT of Shen et al. 2020, Sec. IV)
 
 
 def lit_link_count(problem: PoseProblem, y: np.ndarray) -> np.ndarray:

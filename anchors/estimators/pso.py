@@ -1,15 +1,19 @@
-"""Particle swarm optimisation over alpha = [x; u], the PASS paper's baseline [22] (seed 002, Table I).
+"""Particle swarm optimisation over alpha = [x; u], the PASS paper's baseline [22] (Zhou et al.
+2018, Table I).
 
 v <- lambda0 v + 1.8 r1 (g - alpha) + 0.9 r2 (p - alpha), alpha <- alpha + v, with r1, r2 ~ U[0, 1]
-per dimension and iteration [default A12], g the global and p the personal best; N_S = 200,
+per dimension and iteration [default], g the global and p the personal best; N_S = 200,
 K = 50, lambda0 = 0.2 (Table I). The estimate is the global best. Budget N_S (K + 1) evaluations.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem
+from anchors.estimators.constraints import Interval
 from anchors.estimators.pointing_search import (
     check_problem,
     log_likelihood,
@@ -21,8 +25,9 @@ from anchors.estimators.pointing_search import (
 __all__ = ["ParticleSwarm"]
 
 
+@dataclass(frozen=True, kw_only=True)
 class ParticleSwarm(PoseEstimator):
-    """Global-best PSO (seed 002 Table I defaults).
+    """Global-best PSO (defaults of Zhou et al. 2018, Table I).
 
     Parameters
     ----------
@@ -31,14 +36,19 @@ class ParticleSwarm(PoseEstimator):
     record_history : keep the per-iteration global best and the particles.
     """
 
-    def __init__(self, *, particles: int = 200, iterations: int = 50, inertia: float = 0.2, social: float = 1.8,
-                 cognitive: float = 0.9, record_history: bool = False) -> None:
-        self.particles = particles
-        self.iterations = iterations
-        self.inertia = inertia
-        self.social = social
-        self.cognitive = cognitive
-        self.record_history = record_history
+    particles: int = 200
+    iterations: int = 50
+    inertia: float = 0.2
+    social: float = 1.8
+    cognitive: float = 0.9
+
+    PARAMETER_CONSTRAINTS = {
+        "particles": Interval(int, 1, None),
+        "iterations": Interval(int, 1, None),
+        "inertia": Interval(float, 0, None),
+        "social": Interval(float, 0, None),
+        "cognitive": Interval(float, 0, None),
+    }
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         check_problem(problem)

@@ -1,8 +1,9 @@
 """The single-receiver pose estimators by name (``vlpnet locate --estimator NAME``).
 
-Each entry is a ``PoseEstimator`` class that builds from defaults. ``ESTIMATES_ORIENTATION``
-names the ones that also estimate the orientation (the others assume R = I); ``POINTING_MODEL``
-the ones that need seed 002's one-PD receiver.
+Each entry is a ``PoseEstimator`` class, a frozen keyword-only dataclass that builds from
+defaults and declares the constraints of its parameters (``parameter_constraints()``).
+``ESTIMATES_ORIENTATION`` names the ones that also estimate the orientation (the others assume
+R = I); ``POINTING_MODEL`` the ones that need the one-PD receiver of Zhou et al. 2018.
 """
 
 from __future__ import annotations

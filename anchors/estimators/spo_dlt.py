@@ -1,8 +1,8 @@
-"""The closed-form DLT initialiser of seed 001 (Shen et al. 2020, Sec. IV, eqs. 30-33).
+"""The closed-form DLT initialiser of Shen, Li, Steendam 2020 (Sec. IV, eqs. 30-33).
 
 The receiver is a pinhole camera with centre r and focal length 1: PD j sees the image point
 q_j = n_{P,j,0} / [n_{P,j,0}]_3 and the ceiling point q'_j where its axis meets the ceiling z = b3,
-with q_j ~ H q'_j, H = R^T [e1, e2, -(r - b3 e3)] (spec §4.3). Fixes of the spec: the sign of the
+with q_j ~ H q'_j, H = R^T [e1, e2, -(r - b3 e3)]. Fixes of the paper's text: the sign of the
 second row of Q_i (step 2), row-major M (eq. 31), lambda = tr(T^T M12) / tr(M12^T M12) (step 4),
 the ceiling offset b3 and the choice between the solution and its mirror in z = b3 (eq. 33).
 
@@ -13,6 +13,8 @@ DEGENERATE and falls back to {b/2, I}.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,7 +28,7 @@ _RANK_TOL = 1e-9
 
 
 def centre_start(problem: PoseProblem, trials: int) -> tuple[np.ndarray, np.ndarray]:
-    """The second start {b/2, I} of seed 001 §4.3 step 7, for every trial."""
+    """The second start {b/2, I} of Shen et al. 2020 (Sec. IV, after the DLT), for every trial."""
     return np.broadcast_to(problem.room / 2.0, (trials, 3)).copy(), np.broadcast_to(np.eye(3), (trials, 3, 3)).copy()
 
 
@@ -87,16 +89,14 @@ def ceiling_points(problem: PoseProblem, y: np.ndarray) -> tuple[np.ndarray, np.
     return centroid, total > 0
 
 
+@dataclass(frozen=True, kw_only=True)
 class SpoDlt(PoseEstimator):
-    """Closed-form pose from the strongest PD of each LED (seed 001 §4.3).
+    """Closed-form pose from the strongest PD of each LED (Shen et al. 2020, Sec. IV).
 
     Parameters
     ----------
-    record_history : keep the (one-point) history for plots.
+    record_history : keep the (one-point) history for plots (the only parameter).
     """
-
-    def __init__(self, *, record_history: bool = False) -> None:
-        self.record_history = record_history
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         r, R, ok = self.solve(y, problem)

@@ -1,16 +1,19 @@
-"""Gauss-Newton on SO(3) x R^3 (seed 001, eqs. 11 and 15, after Taylor & Kriegman).
+"""Gauss-Newton on SO(3) x R^3 (Shen, Li, Steendam 2020, eqs. 11 and 15, after Taylor & Kriegman).
 
 Runs ``manifold_ls.gauss_newton`` from the DLT and from {b/2, I} (and the yaw starts of
-``spo_starts``) and keeps the best end per trial (spec §4.3 step 7). [default, spec §4.1] alpha = 1 halved until the cost decreases
+``spo_starts``) and keeps the best end per trial. [default] alpha = 1 halved until the cost decreases
 (``halvings = 20``); ``halvings = 0`` is the paper's literal alpha = 1, which diverges often. No
 box constraint (the paper attributes GN's outliers outside the room to this).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem
+from anchors.estimators.constraints import Interval
 from anchors.estimators.manifold_ls import gauss_newton
 from anchors.estimators.pose_result import flag_degenerate, pose_result
 from anchors.estimators.spo_starts import keep_better, starts
@@ -18,6 +21,7 @@ from anchors.estimators.spo_starts import keep_better, starts
 __all__ = ["SpoGaussNewton"]
 
 
+@dataclass(frozen=True, kw_only=True)
 class SpoGaussNewton(PoseEstimator):
     """Joint position and rotation by Gauss-Newton with backtracking.
 
@@ -30,13 +34,17 @@ class SpoGaussNewton(PoseEstimator):
     record_history : keep per-iteration positions and rotations.
     """
 
-    def __init__(self, *, max_iterations: int = 30, tol: float = 1e-10, halvings: int = 20, yaw_starts: int = 2,
-                 record_history: bool = False) -> None:
-        self.max_iterations = max_iterations
-        self.yaw_starts = yaw_starts
-        self.tol = tol
-        self.halvings = halvings
-        self.record_history = record_history
+    max_iterations: int = 30
+    tol: float = 1e-10
+    halvings: int = 20
+    yaw_starts: int = 2
+
+    PARAMETER_CONSTRAINTS = {
+        "max_iterations": Interval(int, 1, None),
+        "tol": Interval(float, 0, None),
+        "halvings": Interval(int, 0, None),
+        "yaw_starts": Interval(int, 1, None),
+    }
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         r0, R0, yy = starts(y, problem, self.yaw_starts)

@@ -1,8 +1,9 @@
-"""The interior-point method on SO(3) x R^3 with the room box (seed 001, eqs. 16-22, Algorithm 1).
+"""The interior-point method on SO(3) x R^3 with the room box (Shen, Li, Steendam 2020, eqs. 16-22,
+Algorithm 1).
 
 The box 0 < r < b is c(r) = [r; b - r] = s, s > 0 (eq. 16), with A = [[I, 0], [-I, 0]] (eq. 18).
 With f = -L = ||y - h||^2 / (2 sigma^2), g = J^T (h - y) / sigma^2 and H = J^T J / sigma^2 (the
-consistent signs and scale of spec §4.2 [fix]) each inner iteration solves
+consistent signs and scale [fix: the paper's text mixes the signs of L and f]) each inner iteration solves
 
     [ H    A^T       ] [ Delta_Theta ]   [ A^T z - g       ]
     [ A   -Z^-1 S    ] [ -Delta_z    ] = [ mu Z^-1 1 - c   ]                      (eq. 17a)
@@ -11,8 +12,8 @@ consistent signs and scale of spec §4.2 [fix]) each inner iteration solves
 with the fraction-to-boundary step lengths of eq. 19 (tau = 0.995, ||alpha Delta_R|| <= c_R pi,
 [default] c_R = tau; the literal (1 - tau) is an option), backtracking on the merit
 m = f - mu sum log s + iota ||c - s||_1 (eq. 21, iota = 10 max(1, ||z||_inf)), the update of eq. 20,
-and the KKT error eps = max(||A^T z - g||, ||S z - mu 1||, ||c - s||) (eq. 22). [defaults, spec
-§4.2] mu0 = 1, mu <- 0.2 mu, inner tolerance max(1e-6, mu), 20 outer x 50 inner iterations, stop
+and the KKT error eps = max(||A^T z - g||, ||S z - mu 1||, ||c - s||) (eq. 22). [defaults]
+mu0 = 1, mu <- 0.2 mu, inner tolerance max(1e-6, mu), 20 outer x 50 inner iterations, stop
 once mu < 1e-9; every inner iteration counts as one iteration. Runs from the DLT and {b/2, I} (and
 the yaw starts of ``spo_starts``) and keeps the best end per trial.
 """
@@ -24,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem, Status
+from anchors.estimators.constraints import Interval, Optional
 from anchors.estimators.manifold_ls import cost, line_search, stacked_jacobian
 from anchors.estimators.pose_result import flag_degenerate, pose_result
 from anchors.estimators.spo_starts import keep_better, starts
@@ -52,6 +54,7 @@ def _fraction_to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> np.ndarr
     return np.minimum(1.0, ratio.min(axis=-1))
 
 
+@dataclass(frozen=True, kw_only=True)
 class SpoInteriorPoint(PoseEstimator):
     """Joint position and rotation by the barrier interior-point method of Algorithm 1.
 
@@ -67,20 +70,29 @@ class SpoInteriorPoint(PoseEstimator):
     record_history : keep per-iteration positions and rotations.
     """
 
-    def __init__(self, *, mu0: float = 1.0, mu_decay: float = 0.2, mu_min: float = 1e-9, tau: float = 0.995,
-                 rotation_cap: float | None = None, tol: float = 1e-6, max_outer: int = 20, max_inner: int = 50,
-                 halvings: int = 30, yaw_starts: int = 2, record_history: bool = False) -> None:
-        self.mu0 = mu0
-        self.yaw_starts = yaw_starts
-        self.mu_decay = mu_decay
-        self.mu_min = mu_min
-        self.tau = tau
-        self.rotation_cap = rotation_cap
-        self.tol = tol
-        self.max_outer = max_outer
-        self.max_inner = max_inner
-        self.halvings = halvings
-        self.record_history = record_history
+    mu0: float = 1.0
+    mu_decay: float = 0.2
+    mu_min: float = 1e-9
+    tau: float = 0.995
+    rotation_cap: float | None = None
+    tol: float = 1e-6
+    max_outer: int = 20
+    max_inner: int = 50
+    halvings: int = 30
+    yaw_starts: int = 2
+
+    PARAMETER_CONSTRAINTS = {
+        "mu0": Interval(float, 0, None),
+        "mu_decay": Interval(float, 0, None),
+        "mu_min": Interval(float, 0, None),
+        "tau": Interval(float, 0, None),
+        "rotation_cap": Optional(Interval(float, 0, None)),
+        "tol": Interval(float, 0, None),
+        "max_outer": Interval(int, 1, None),
+        "max_inner": Interval(int, 1, None),
+        "halvings": Interval(int, 0, None),
+        "yaw_starts": Interval(int, 1, None),
+    }
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         r0, R0, yy = starts(y, problem, self.yaw_starts)

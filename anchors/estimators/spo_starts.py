@@ -1,8 +1,8 @@
-"""The starts of the seed 001 iterations (spec §4.3 step 7): the DLT and {b/2, R}; the best end wins.
+"""The starts of the Shen, Li, Steendam 2020 iterations (Sec. IV): the DLT and {b/2, R}; the best end wins.
 
 The paper always adds {b/2, I} "to ensure convergence to the global optimum" and runs from both
-[default: the result with the smaller cost is kept]. The DLT is coarse at the paper's SNRs (spec
-§4.3: median 2.3 m at 20 dB), so a receiver whose yaw is far from I can end in the local minimum
+[default: the result with the smaller cost is kept]. The DLT is coarse at the paper's SNRs (median
+2.3 m at 20 dB), so a receiver whose yaw is far from I can end in the local minimum
 of a yaw flip (the 6-PD ring is symmetric under yaw by multiples of 60 deg; we measured a 172 deg
 outlier at theta_r ~ 110 deg). [choice] ``yaw_starts = n`` spreads the centre start over the yaws
 2 pi k / n; n = 1 is the paper's literal {b/2, I}, the default n = 2 adds {b/2, R_z(pi)}.

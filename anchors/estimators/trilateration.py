@@ -1,4 +1,4 @@
-"""Geometric trilateration with perfect alignment and a known height (seed 002 baseline [14]).
+"""Geometric trilateration with perfect alignment and a known height (baseline [14] of Zhou et al. 2018).
 
 The receiver is assumed to point straight up and every LED straight down, so cos phi = cos theta
 = dz / rho and h = K dz^(g+1) / rho^(g+3) with K = (g+1) P_t A / (2 pi) (eq. 3); inverting the RSS
@@ -9,6 +9,8 @@ Uses the lit links only; fewer than 3 lit LEDs, or collinear ones, is DEGENERATE
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem, Status
@@ -18,16 +20,14 @@ from anchors.estimators.pose_result import pose_result
 __all__ = ["Trilateration"]
 
 
+@dataclass(frozen=True, kw_only=True)
 class Trilateration(PoseEstimator):
     """Range-based position with the orientation assumed aligned (R = I), height known.
 
     Parameters
     ----------
-    record_history : keep the one-point history.
+    record_history : keep the one-point history (the only parameter).
     """
-
-    def __init__(self, *, record_history: bool = False) -> None:
-        self.record_history = record_history
 
     def _estimate(self, y: np.ndarray, problem: PoseProblem, *, rng: np.random.Generator) -> EstimateResult:
         if problem.height_m is None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -131,8 +131,8 @@ def run_locate(
         start = time.perf_counter()
         try:
             for b, lo in enumerate(range(0, trials, _BATCH)):
-                if record_history and hasattr(est, "record_history"):
-                    est.record_history = lo == 0  # histories of the first batch only (plots, recording)
+                if record_history:  # histories of the first batch only (plots, recording); estimators are frozen
+                    est = replace(est, record_history=lo == 0)
                 parts.append(est.estimate(y[lo:lo + _BATCH], setup.problem, rng=estimator_rng(seed, k, b)))
                 done += len(parts[-1].x)
                 if progress:

@@ -1,6 +1,6 @@
-"""One set of checks over every registered pose estimator (STYLE.md §1)."""
+"""One set of checks over every registered pose estimator: the shared interface of PoseEstimator."""
 
-from dataclasses import replace
+from dataclasses import fields, is_dataclass, replace
 
 import numpy as np
 import pytest
@@ -10,7 +10,7 @@ from anchors.estimators.registry import ESTIMATES_ORIENTATION, POINTING_MODEL, P
 from channel.pose.receiver import pose_gains, rotation_errors
 
 # noiseless tolerance (m, rad): exact for the deterministic solvers; the DLT with centroid ceiling
-# points is coarse even without noise (spec seed001 §4.3: 0.35-2.6 m); the searches reach their
+# points is coarse even without noise (0.35-2.6 m, the DLT of Shen, Li, Steendam 2020, Sec. IV); the searches reach their
 # resolution within the default budget; the grid its cell (0.45 x 0.45 x 0.8 m, 20 directions).
 TOLERANCE = {
     "spo-dlt": (0.6, np.radians(10)),
@@ -91,11 +91,24 @@ def test_pose_problem_rejects_a_mask_of_the_wrong_shape(shen_setup):
         PoseProblem(shen_setup.problem.model, shen_setup.problem.observed, float("nan"), np.ones(3))
 
 
-def test_estimator_rejects_bad_parameters(name, shen_setup):
-    est = POSE_ESTIMATORS[name]()
-    numeric = [k for k, v in vars(est).items() if isinstance(v, int | float) and not isinstance(v, bool)]
-    if not numeric:
-        pytest.skip("no numeric parameters")
-    bad = POSE_ESTIMATORS[name](**{numeric[0]: -1})
-    with pytest.raises(ValueError, match=numeric[0]):
-        bad.estimate(np.zeros((1, *shen_setup.problem.observed.shape)), shen_setup.problem, rng=np.random.default_rng(0))
+def test_estimator_declares_a_constraint_for_every_parameter(name):
+    cls = POSE_ESTIMATORS[name]
+    est = cls()
+    assert is_dataclass(est) and est.__dataclass_params__.frozen
+    declared = cls.parameter_constraints()
+    assert set(declared) == {f.name for f in fields(cls)}
+    assert all(f.kw_only for f in fields(cls))
+    numeric = [f.name for f in fields(cls) if isinstance(getattr(est, f.name), int | float | tuple)
+               and not isinstance(getattr(est, f.name), bool)]
+    assert all(declared[k].accepts(getattr(est, k)) for k in numeric)  # the defaults are in range
+
+
+def test_estimator_rejects_bad_parameters(name):
+    # every declared parameter, numeric or not: Trilateration and SpoDlt have only record_history
+    for param, constraint in POSE_ESTIMATORS[name].parameter_constraints().items():
+        with pytest.raises(ValueError, match=param):
+            POSE_ESTIMATORS[name](**{param: constraint.invalid()})
+    numeric = [k for k, v in vars(POSE_ESTIMATORS[name]()).items() if isinstance(v, int | float) and not isinstance(v, bool)]
+    for param in numeric:  # every numeric parameter of every estimator is >= 0
+        with pytest.raises(ValueError, match=param):
+            POSE_ESTIMATORS[name](**{param: -1})
