@@ -13,7 +13,7 @@ import contextlib
 import os
 import signal
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from agents.net.bus import Bus, ZenohBus, zenoh_config
 from agents.net.runtime import run_agent
@@ -21,16 +21,23 @@ from agents.net.wire import Keys, encode_beacon, encode_meas
 from anchors.node import Beacon, beacon_loop
 from channel.service import Medium
 
-__all__ = ["run_node", "node_process", "medium_for", "BEACON_PERIOD_S"]
+if TYPE_CHECKING:
+    from coordinator.scenario.model import Scenario
+
+__all__ = ["run_node", "node_process", "medium_of", "medium_for", "BEACON_PERIOD_S"]
 BEACON_PERIOD_S = 0.2
 
 
+def medium_of(scenario: Scenario, seed: int) -> Medium:
+    """The medium of a validated scenario (what an in-process node gets)."""
+    return Medium(scenario.network(), scenario.truth, scenario.noise_model(), seed=seed)
+
+
 def medium_for(raw: dict[str, Any], source: str, seed: int) -> Medium:
-    """The medium of a scenario given as its parsed TOML (what a spawned process receives)."""
+    """The medium of a scenario given as its parsed TOML (what a spawned process receives): validated here."""
     from coordinator.scenario.model import scenario_from_dict
 
-    sc = scenario_from_dict(raw, source=source)
-    return Medium(sc.network(), sc.truth, sc.noise_model(), seed=seed)
+    return medium_of(scenario_from_dict(raw, source=source), seed)
 
 
 class _Stopped(Exception):

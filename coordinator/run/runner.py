@@ -26,7 +26,10 @@ from coordinator.run.metrics import position_errors
 from coordinator.scenario.model import Scenario
 from channel.streams import MLE_STARTS, stream
 
-__all__ = ["RunSpec", "RunOutcome", "Problem", "ESTIMATORS", "run_local", "bounds", "mle_rng", "initial_estimates"]
+__all__ = [
+    "RunSpec", "ResolvedRun", "RunOutcome", "Problem", "ESTIMATORS", "resolve_run", "starting_points", "run_outcome",
+    "run_local", "bounds", "mle_rng", "initial_estimates",
+]
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,25 @@ class RunSpec:
     trials: int = 1
     seed: int | None = None
     record_history: bool = True
+
+
+@dataclass(frozen=True)
+class ResolvedRun:
+    """What a run runs: the RunSpec's algorithm, cooperation flag and seed, else the scenario's."""
+
+    algorithm: str
+    cooperative: bool
+    seed: int
+
+
+def resolve_run(scenario: Scenario, spec: RunSpec) -> ResolvedRun:
+    """The one place where a RunSpec's None fields take the scenario's values (local and Zenoh runs)."""
+    algo = scenario.algorithm
+    return ResolvedRun(
+        algorithm=spec.algorithm or algo.name,
+        cooperative=algo.cooperative if spec.cooperative is None else spec.cooperative,
+        seed=scenario.seed if spec.seed is None else spec.seed,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,7 +109,7 @@ def _run_projections(algorithm: str) -> Callable[[Problem], EstimateResult]:
 
 
 def _run_mle(p: Problem) -> EstimateResult:
-    """The centralised multistart MLE of eq. 5.9 (the thesis' baseline)."""
+    """The centralised multistart MLE of eq. 5.9 (the baseline of M. F. Keskin, PhD thesis, Bilkent 2018)."""
     sc = p.scenario
     network = sc.network()
     sigma = sc.noise_model().sigma_w(link_gains(network, sc.truth))
@@ -153,6 +175,25 @@ def initial_estimates(scenario: Scenario, measurements: np.ndarray) -> np.ndarra
     return np.broadcast_to(z0, (trials, *z0.shape)).copy()
 
 
+def starting_points(scenario: Scenario, seed: int, trials: int) -> tuple[np.ndarray, np.ndarray]:
+    """(trials, links) W measurements drawn with ``seed`` and the (trials, units, dim) initial estimates."""
+    measurements = draw_measurements(scenario.network(), scenario.truth, scenario.noise_model(), seed=seed,
+                                     trials=trials)
+    return measurements, initial_estimates(scenario, measurements)
+
+
+def run_outcome(scenario: Scenario, run: ResolvedRun, result: EstimateResult, init: np.ndarray,
+                wall_s: float) -> RunOutcome:
+    """A run's outcome, scored against the truth and its bounds; interrupted as ``result.extras`` says."""
+    crlb_c, crlb_nc = bounds(scenario)
+    return RunOutcome(
+        scenario=scenario, algorithm=run.algorithm, cooperative=run.cooperative, seed=run.seed, result=result,
+        init=init, errors=position_errors(result.x, scenario.truth), crlb_m=crlb_c if run.cooperative else crlb_nc,
+        crlb_coop_m=crlb_c, crlb_noncoop_m=crlb_nc, wall_s=wall_s,
+        interrupted=bool(result.extras.get("interrupted", False)),
+    )
+
+
 def run_local(
     scenario: Scenario, spec: RunSpec = RunSpec(), *, progress: Callable[[int, int], None] | None = None
 ) -> RunOutcome:
@@ -160,25 +201,12 @@ def run_local(
 
     progress(done, total) is called as iterations (CSGP/CCGP) or trials (MLE) complete.
     """
-    algo = scenario.algorithm
-    name = spec.algorithm or algo.name
-    cooperative = algo.cooperative if spec.cooperative is None else spec.cooperative
-    seed = scenario.seed if spec.seed is None else spec.seed
-    network, truth = scenario.network(), scenario.truth
-    noise = scenario.noise_model()
-    measurements = draw_measurements(network, truth, noise, seed=seed, trials=spec.trials)
-    z0 = initial_estimates(scenario, measurements)
-    if name not in ESTIMATORS:
-        raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ESTIMATORS)}")
-    problem = Problem(scenario=scenario, measurements=measurements, z0=z0, cooperative=cooperative,
-                      seed=seed, record_history=spec.record_history, progress=progress)
+    run = resolve_run(scenario, spec)
+    if run.algorithm not in ESTIMATORS:
+        raise ValueError(f"unknown algorithm {run.algorithm!r}; choose one of {', '.join(ESTIMATORS)}")
+    measurements, z0 = starting_points(scenario, run.seed, spec.trials)
+    problem = Problem(scenario=scenario, measurements=measurements, z0=z0, cooperative=run.cooperative,
+                      seed=run.seed, record_history=spec.record_history, progress=progress)
     start = time.perf_counter()
-    result = ESTIMATORS[name](problem)
-    wall = time.perf_counter() - start
-    crlb_c, crlb_nc = bounds(scenario)
-    return RunOutcome(
-        scenario=scenario, algorithm=name, cooperative=cooperative, seed=seed, result=result, init=z0,
-        errors=position_errors(result.x, truth), crlb_m=crlb_c if cooperative else crlb_nc,
-        crlb_coop_m=crlb_c, crlb_noncoop_m=crlb_nc, wall_s=wall,
-        interrupted=bool(result.extras.get("interrupted", False)),
-    )
+    result = ESTIMATORS[run.algorithm](problem)
+    return run_outcome(scenario, run, result, z0, time.perf_counter() - start)
