@@ -3,8 +3,8 @@
 Topology: the coordinator's Zenoh session is the hub, in router mode, listening on explicit
 endpoints (by default one free ``tcp/127.0.0.1`` port chosen at start, so parallel runs never
 collide); every node is a client of it with its own session, in this process (asyncio tasks) or
-in its own OS process (``spawn``). A peer-mode hub does not forward between its spokes
-(spec/zenoh_rerun_stack_notes.md §3), hence router + clients. Multicast scouting is off, every key
+in its own OS process (``spawn``). A peer-mode hub does not forward between its spokes, hence
+router + clients. Multicast scouting is off, every key
 lives under ``vlpnet/<run-id>/``. Nodes named in ``remote`` are started by hand elsewhere
 (``vlpnet medium|anchor|agent ... --connect <hub endpoint>``); the coordinator waits for them.
 
@@ -22,22 +22,20 @@ import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
 from agents.net.bus import ZenohBus, zenoh_config
+from agents.net.wire import Keys, encode_stop
 from anchors.estimators.base import EstimateResult, Status
 from anchors.node import beacons_of
-from channel.measurements import draw_measurements
 from coordinator.distributed.agent_specs import agent_specs
-from coordinator.distributed.collector import Collector, RoundsResult
-from coordinator.run.metrics import position_errors
-from coordinator.distributed.nodes import medium_for
-from coordinator.run.runner import RunOutcome, RunSpec, bounds, initial_estimates
-from coordinator.scenario.model import Scenario
+from coordinator.distributed.collector import Collector, RoundsResult, UnitRecord
+from coordinator.distributed.nodes import medium_of
 from coordinator.distributed.supervisor import Supervisor
-from agents.net.wire import Keys, encode_stop
+from coordinator.run.runner import ResolvedRun, RunOutcome, RunSpec, resolve_run, run_outcome, starting_points
+from coordinator.scenario.model import Scenario
 
 __all__ = ["LaunchOptions", "DistributedOutcome", "run_distributed", "free_loopback_endpoint"]
 
@@ -81,12 +79,51 @@ def run_distributed(scenario: Scenario, spec: RunSpec = RunSpec(), options: Laun
     return asyncio.run(_run(scenario, spec, options, progress))
 
 
-class _Faults:
-    """The scenario's [[faults]], applied once each when their unit reaches their iteration."""
+class _Stop(Exception):
+    """Raised in the driving group to end it (its other tasks are cancelled): why, and the rounds if any."""
 
-    def __init__(self, scenario: Scenario, supervisor: Supervisor, tg: asyncio.TaskGroup, t0: float) -> None:
+    def __init__(self, reason: str, rounds: RoundsResult | None = None) -> None:
+        super().__init__(reason)
+        self.reason, self.rounds = reason, rounds
+
+
+@dataclass(frozen=True, eq=False)
+class _Setup:
+    """A distributed run as set up before any node starts."""
+
+    scenario: Scenario
+    run: ResolvedRun
+    opts: LaunchOptions
+    progress: Progress | None
+    z0: np.ndarray  # (1, units, dim) initial estimates
+    run_id: str
+    keys: Keys
+    listen: tuple[str, ...]
+    hub: ZenohBus
+    collector: Collector
+
+
+@dataclass(frozen=True, eq=False)
+class _End:
+    """How a distributed run ended: why, what it had collected, the faults injected, the failed nodes."""
+
+    reason: str
+    rounds: RoundsResult
+    wall_s: float
+    faults: list[dict[str, Any]]
+    errors: dict[str, str]
+
+
+class _Faults:
+    """The scenario's [[faults]], applied once each when their unit reaches their iteration.
+
+    A pending restart is a task of ``group`` (the driving group), so it ends when the iterations do.
+    """
+
+    def __init__(self, scenario: Scenario, supervisor: Supervisor, t0: float) -> None:
         self.pending = list(scenario.spec.faults)
-        self.sup, self.tg, self.t0 = supervisor, tg, t0
+        self.sup, self.t0 = supervisor, t0
+        self.group: asyncio.TaskGroup | None = None
         self.events: list[dict[str, Any]] = []
         self.restarts: list[asyncio.Task] = []
 
@@ -100,7 +137,7 @@ class _Faults:
                      "restart_after_s": f.restart_after_s}
             self.events.append(event)
             if f.restart_after_s is not None:
-                self.restarts.append(self.tg.create_task(self._restart(unit, f.restart_after_s, event)))
+                self.restarts.append(self.group.create_task(self._restart(unit, f.restart_after_s, event)))
 
     async def _restart(self, unit: str, after_s: float, event: dict[str, Any]) -> None:
         await asyncio.sleep(after_s)
@@ -112,7 +149,7 @@ class _Faults:
         waiting = [e["unit"] for e in self.events if e["restart_after_s"] is not None and not e.get("rejoined")]
         if not waiting:
             return False
-        await asyncio.gather(*self.restarts, return_exceptions=True)
+        await asyncio.gather(*self.restarts)
         await collector.until(lambda: all(collector.records[u].ready for u in waiting), timeout_s)
         for e in self.events:
             if e["unit"] in waiting:
@@ -120,86 +157,116 @@ class _Faults:
         return any(collector.records[u].ready for u in waiting)
 
 
-async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress: Progress | None) -> DistributedOutcome:
-    algo = scenario.algorithm
-    name = spec.algorithm or algo.name
-    if name not in ("csgp", "ccgp"):
-        raise ValueError(f"the zenoh engine runs csgp or ccgp, not {name!r}")
+def _set_up(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress: Progress | None) -> _Setup:
+    """Resolve the run, draw its starting points, open the hub and attach the collector to it."""
+    run = resolve_run(scenario, spec)
+    if run.algorithm not in ("csgp", "ccgp"):
+        raise ValueError(f"the zenoh engine runs csgp or ccgp, not {run.algorithm!r}")
     if spec.trials != 1:
         raise ValueError("the zenoh engine runs one trial")
-    cooperative = algo.cooperative if spec.cooperative is None else spec.cooperative
-    seed = scenario.seed if spec.seed is None else spec.seed
-    network, truth = scenario.network(), scenario.truth
-    z0 = initial_estimates(scenario, draw_measurements(network, truth, scenario.noise_model(), seed=seed, trials=1))
-    specs = agent_specs(scenario, z0[0], algorithm=name, cooperative=cooperative, seed=seed)
+    _, z0 = starting_points(scenario, run.seed, trials=1)
+    specs = agent_specs(scenario, z0[0], algorithm=run.algorithm, cooperative=run.cooperative, seed=run.seed)
     run_id = opts.run_id or f"run-{secrets.token_hex(4)}"
     keys = Keys(run_id)
     listen = opts.listen or (free_loopback_endpoint(),)
-    lease_ms = scenario.spec.comms.lease_ms
-    hub = ZenohBus(zenoh_config(mode="router", listen=listen, connect=opts.connect, lease_ms=lease_ms))
+    hub = ZenohBus(zenoh_config(mode="router", listen=listen, connect=opts.connect,
+                                lease_ms=scenario.spec.comms.lease_ms))
     collector = Collector(hub, keys, specs, z0[0])
     collector.attach()
+    return _Setup(scenario, run, opts, progress, z0, run_id, keys, tuple(listen), hub, collector)
+
+
+async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress: Progress | None) -> DistributedOutcome:
+    """The nodes live in one task group; the iterations in a second one inside it (``_drive``)."""
+    s = _set_up(scenario, spec, opts, progress)
     start = time.perf_counter()
-    history: list[np.ndarray] = []
-    result: RoundsResult | None = None
-    stop_reason = "done"
-    stop = asyncio.Event()
+    history: list[np.ndarray] = []  # filled as rounds complete, for a partial outcome
+    sigint = asyncio.Event()
     loop = asyncio.get_running_loop()
     with contextlib.suppress(RuntimeError, ValueError):  # not in the main thread: no SIGINT handling
-        loop.add_signal_handler(signal.SIGINT, stop.set)
+        loop.add_signal_handler(signal.SIGINT, sigint.set)
     try:
-        async with asyncio.TaskGroup() as tg:
-            sup = Supervisor(run_id, listen[0], lease_ms=lease_ms, processes=opts.processes, tg=tg)
-            faults = _Faults(scenario, sup, tg, collector.t0)
-            _start_nodes(sup, scenario, seed, specs, set(opts.remote))
-
-            def tick(n: int, members: list[str]) -> None:
-                if progress is not None:
-                    sent = sum(r.est_messages for r in collector.records.values())
-                    progress(n, algo.max_iterations, len(members), sent)
-
-            async def drive() -> RoundsResult | Exception:
-                try:
-                    missing = await collector.wait_ready(opts.ready_timeout_s)
-                    if missing:
-                        raise TimeoutError(f"units not ready after {opts.ready_timeout_s:g} s: {', '.join(missing)}")
-                    if algo.schedule == "asynchronous":
-                        return await collector.drive_asynchronous(faults.at, tick)
-                    return await collector.drive_rounds(lambda n: _round_faults(faults, collector, n), tick, history,
-                                                        lambda: faults.settle(collector, opts.ready_timeout_s))
-                except Exception as exc:  # reported as the stop reason; the nodes still get shut down
-                    return exc
-
-            driver = tg.create_task(drive())
-            stopper = tg.create_task(stop.wait())
-            done, _ = await asyncio.wait([driver, stopper], timeout=opts.timeout_s, return_when=asyncio.FIRST_COMPLETED)
-            if driver in done and isinstance(driver.result(), RoundsResult):
-                result = driver.result()
-                stop_reason = "converged" if result.converged else "max_iterations"
-            elif driver in done:
-                stop_reason = f"failed: {driver.result()}"
-            else:
-                stop_reason = "interrupted" if stop.is_set() else "timeout"
-            for t in (driver, stopper, *faults.restarts):
-                t.cancel()
-            collector.stopping = True
-            hub.publish(keys.stop, encode_stop(stop_reason), critical=True)
-            live = [u for u in collector.units if collector.records[u].alive]
-            hurry = stop_reason == "interrupted"  # SIGINT: every process must be gone within 5 s
-            await collector.until(lambda: all(collector.records[u].counters.get("reports") for u in live),
-                                  0.5 if hurry else 2.0)
-            await sup.aclose(grace_s=1.5 if hurry else 2.0)
+        async with asyncio.TaskGroup() as nodes:
+            sup = Supervisor(s.run_id, s.listen[0], lease_ms=scenario.spec.comms.lease_ms, processes=opts.processes,
+                             tg=nodes)
+            faults = _Faults(scenario, sup, s.collector.t0)
+            _start_nodes(sup, scenario, s.run.seed, s.collector.specs, set(opts.remote))
+            reason, rounds = "cancelled", None
+            try:
+                reason, rounds = await _drive(s, faults, sigint, history)
+            finally:  # also when cancelled: the nodes get ctl/stop, then whatever is left is killed
+                await _shut_down(s, sup, reason)
     finally:
         with contextlib.suppress(RuntimeError, ValueError):
             loop.remove_signal_handler(signal.SIGINT)
-        collector.finish_downtime()
-        await hub.aclose()
-    wall = time.perf_counter() - start
-    if result is None:
-        result = _partial(collector, history)
-    complete = stop_reason in ("converged", "max_iterations")
-    return _outcome(scenario, collector, result, z0, name, cooperative, seed, wall, complete, run_id, listen,
-                    opts, faults.events, sup.errors, stop_reason)
+        s.collector.finish_downtime()
+        await s.hub.aclose()
+    if rounds is None:
+        rounds = _partial(s.collector, history)
+    end = _End(reason, rounds, time.perf_counter() - start, faults.events, sup.errors)
+    return _outcome(s, end)
+
+
+async def _drive(s: _Setup, faults: _Faults, sigint: asyncio.Event,
+                 history: list[np.ndarray]) -> tuple[str, RoundsResult | None]:
+    """The iterations, until the first of: they end, they fail, SIGINT, the wall-clock limit.
+
+    The iterations, the SIGINT watch and the pending restarts share one group, so whichever ends
+    first cancels the others. Returns the stop reason and, if the iterations ended, their rounds.
+    """
+    reason, rounds = "timeout", None
+    try:
+        async with asyncio.timeout(s.opts.timeout_s):
+            try:
+                async with asyncio.TaskGroup() as tg:
+                    faults.group = tg
+                    tg.create_task(_iterate(s, faults, history))
+                    tg.create_task(_stop_on(sigint, "interrupted"))
+            except* _Stop as group:
+                stop = group.exceptions[0]
+                reason, rounds = stop.reason, stop.rounds
+            except* Exception as group:  # a failed run still shuts its nodes down and keeps its partial result
+                reason = f"failed: {group.exceptions[0]}"
+    except TimeoutError:
+        pass  # the wall-clock limit
+    return reason, rounds
+
+
+async def _iterate(s: _Setup, faults: _Faults, history: list[np.ndarray]) -> NoReturn:
+    """Wait for every agent to be ready, drive the iterations, then end the driving group with them."""
+    collector, algo, ready_s = s.collector, s.scenario.algorithm, s.opts.ready_timeout_s
+    missing = await collector.wait_ready(ready_s)
+    if missing:
+        raise TimeoutError(f"units not ready after {ready_s:g} s: {', '.join(missing)}")
+
+    def tick(n: int, members: list[str]) -> None:
+        if s.progress is not None:
+            sent = sum(r.est_messages for r in collector.records.values())
+            s.progress(n, algo.max_iterations, len(members), sent)
+
+    if algo.schedule == "asynchronous":
+        rounds = await collector.drive_asynchronous(faults.at, tick)
+    else:
+        rounds = await collector.drive_rounds(lambda n: _round_faults(faults, collector, n), tick, history,
+                                              lambda: faults.settle(collector, ready_s))
+    raise _Stop("converged" if rounds.converged else "max_iterations", rounds)
+
+
+async def _stop_on(event: asyncio.Event, reason: str) -> NoReturn:
+    await event.wait()
+    raise _Stop(reason)
+
+
+async def _shut_down(s: _Setup, sup: Supervisor, reason: str) -> None:
+    """ctl/stop to every node, a moment for their reports, then the supervisor ends what is left."""
+    collector = s.collector
+    collector.stopping = True
+    s.hub.publish(s.keys.stop, encode_stop(reason), critical=True)
+    live = [u for u in collector.units if collector.records[u].alive]
+    hurry = reason in ("interrupted", "cancelled")  # SIGINT: every process must be gone within 5 s
+    await collector.until(lambda: all(collector.records[u].counters.get("reports") for u in live),
+                          0.5 if hurry else 2.0)
+    await sup.aclose(grace_s=1.5 if hurry else 2.0)
 
 
 async def _round_faults(faults: _Faults, collector: Collector, n: int) -> None:
@@ -209,15 +276,19 @@ async def _round_faults(faults: _Faults, collector: Collector, n: int) -> None:
 
 
 def _start_nodes(sup: Supervisor, scenario: Scenario, seed: int, specs: dict, remote: set[str]) -> None:
-    """Medium, beacons, agents; with processes, the medium's process also runs the beacons."""
+    """Medium, beacons, agents; with processes, the medium's process also runs the beacons.
+
+    A node in this process gets the validated scenario's objects; a process gets the scenario as
+    parsed TOML, which it validates again.
+    """
     beacons = [b for b in beacons_of(scenario.network()) if b.anchor_id not in remote]
     if "medium" not in remote:
-        payload = {"raw": scenario.raw, "source": scenario.source, "seed": seed}
         if sup.processes:
-            sup.start("medium", "medium", None, {**payload, "beacons": [b.as_dict() for b in beacons]})
+            sup.start("medium", "medium", None, {"raw": scenario.raw, "source": scenario.source, "seed": seed,
+                                                 "beacons": [b.as_dict() for b in beacons]})
             beacons = []
         else:
-            sup.start("medium", "medium", medium_for(scenario.raw, scenario.source, seed), payload)
+            sup.start("medium", "medium", medium_of(scenario, seed), {})
     for b in beacons:
         sup.start(b.anchor_id, "anchor", b, {"beacons": [b.as_dict()]})
     for unit in specs:
@@ -234,9 +305,21 @@ def _partial(collector: Collector, history: list[np.ndarray]) -> RoundsResult:
     return RoundsResult(h, steps / len(collector.units), steps, False, len(h) - 1)
 
 
-def _outcome(scenario, collector, r: RoundsResult, z0, name, cooperative, seed, wall, complete, run_id, listen,
-             opts, fault_events, errors, stop_reason) -> DistributedOutcome:
-    dim = collector.dim
+def _unit_summary(rec: UnitRecord) -> dict[str, Any]:
+    """One unit's comms and fault record: the agent's own counters and what the coordinator saw."""
+    c = rec.counters
+    return {
+        "sent": c.get("sent", 0), "received": c.get("received", 0), "dropped": c.get("dropped", 0),
+        "invalid": c.get("invalid", 0), "reported": bool(c.get("reports")),
+        "estimates_at_coordinator": rec.est_messages, "invalid_at_coordinator": rec.invalid,
+        "starts": rec.starts, "lost": rec.lost, "rejoined": rec.rejoined, "downtime_s": round(rec.downtime_s, 4),
+        "last_iteration": rec.last_iteration,
+    }
+
+
+def _outcome(s: _Setup, end: _End) -> DistributedOutcome:
+    r, dim = end.rounds, s.collector.dim
+    complete = end.reason in ("converged", "max_iterations")
     hist = r.history[:, :, :dim]
     status = Status.DELTA_REACHED if r.converged else Status.MAX_ITERATIONS
     result = EstimateResult(
@@ -244,24 +327,9 @@ def _outcome(scenario, collector, r: RoundsResult, z0, name, cooperative, seed, 
         residuals=r.residuals, history=hist[:, None], extras={"interrupted": not complete,
                                                                 "step_norms": r.step_norms[None]},
     )
-    crlb_c, crlb_nc = bounds(scenario)
-    outcome = RunOutcome(
-        scenario=scenario, algorithm=name, cooperative=cooperative, seed=seed, result=result, init=z0,
-        errors=position_errors(result.x, scenario.truth), crlb_m=crlb_c if cooperative else crlb_nc,
-        crlb_coop_m=crlb_c, crlb_noncoop_m=crlb_nc, wall_s=wall, interrupted=not complete,
-    )
-    units = {}
-    for u, rec in collector.records.items():
-        c = rec.counters
-        units[u] = {
-            "sent": c.get("sent", 0), "received": c.get("received", 0), "dropped": c.get("dropped", 0),
-            "invalid": c.get("invalid", 0), "reported": bool(c.get("reports")),
-            "estimates_at_coordinator": rec.est_messages, "invalid_at_coordinator": rec.invalid,
-            "starts": rec.starts, "lost": rec.lost, "rejoined": rec.rejoined, "downtime_s": round(rec.downtime_s, 4),
-            "last_iteration": rec.last_iteration,
-        }
+    units = {u: _unit_summary(rec) for u, rec in s.collector.records.items()}
     messages = {k: sum(v[k] for v in units.values()) for k in ("sent", "received", "dropped", "invalid")}
-    messages["invalid"] += collector.invalid_other + sum(v["invalid_at_coordinator"] for v in units.values())
-    return DistributedOutcome(outcome=outcome, run_id=run_id, endpoints=tuple(listen),
-                              mode="processes" if opts.processes else "tasks", units=units, faults=fault_events,
-                              messages=messages, errors=errors, stop_reason=stop_reason)
+    messages["invalid"] += s.collector.invalid_other + sum(v["invalid_at_coordinator"] for v in units.values())
+    return DistributedOutcome(outcome=run_outcome(s.scenario, s.run, result, s.z0, end.wall_s), run_id=s.run_id,
+                              endpoints=s.listen, mode="processes" if s.opts.processes else "tasks", units=units,
+                              faults=end.faults, messages=messages, errors=end.errors, stop_reason=end.reason)
