@@ -4,7 +4,7 @@ Alg. 2 (eqs. 5.42-5.44).
 G_f^lambda(x) = x - lambda f+(x) grad f(x) / ||grad f(x)||^2                          (eq. 5.40)
 
 with the convention G = identity when x lies outside f's quasiconvex region Omega_f or f(x) <= 0
-(spec §4.1). ``projection_direction`` returns the part multiplied by lambda, so that
+(thesis Sec. 5.3). ``projection_direction`` returns the part multiplied by lambda, so that
 G = x - lambda * direction; a zero gradient gives a zero direction, never NaN.
 """
 
@@ -30,7 +30,7 @@ def project_halfspaces(
 
     z : (trials, rows, dim); a : (rows, funcs, dim); b : (rows, funcs) (inf marks no halfspace).
     P_H(z) = z - max(0, a.z - b) a / ||a||^2 for each halfspace in turn (eq. 5.44); a sweep over
-    all halfspaces repeats until it moves z by less than ``tol`` (squared) [choice, spec §4.1:
+    all halfspaces repeats until it moves z by less than ``tol`` (squared) [vlpnet's choice:
     1e-12, at most 100 sweeps]. A point already inside is returned unchanged (the usual case:
     in the thesis network the halfspaces cover the room almost entirely).
     """

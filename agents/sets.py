@@ -1,6 +1,6 @@
 """Lambertian sets of every unit as padded per-unit tables (thesis Sec. 5.2, eqs. 5.15-5.39).
 
-Every measurement gives unit j one Lambertian function of its centre z (spec §3.1: offsets are
+Every measurement gives unit j one Lambertian function of its centre z (offsets are
 folded into the LED location y, so x = z in the formulas below):
 
     g_eps(x) = c0 - (y - x).n_R / (||x - y||^k + eps)                       (eqs. 5.25, 5.36, 5.39)
@@ -11,7 +11,7 @@ folded into the LED location y, so x = z in the formulas below):
   tilted anchor, for ceiling links: c0 = gamma, k = 3, the LED normal n_T is not needed.
 - gamma = (P^ / P_T) * 2 pi / ((m+1) A) (eq. 5.15).
 - Omega_f = {x : (y - x).n_R >= 0} (eq. 5.26) is where g is quasiconvex.
-- Gradient (spec §3.3, matches eq. 5.96 in 3-D): grad g = n_R / D + k u r^(k-2) (x - y) / D^2 with
+- Gradient (of eq. 5.39; matches eq. 5.96 in 3-D): grad g = n_R / D + k u r^(k-2) (x - y) / D^2 with
   u = (y - x).n_R, r = ||x - y||, D = r^k + eps. In 2-D the first two components are taken: a
   planar slice of a convex set is convex.
 
@@ -102,7 +102,7 @@ def lambertian_values(
     p: np.ndarray, y: np.ndarray, n_r: np.ndarray, k: np.ndarray, c0: np.ndarray, *, eps: float,
     dim: int, with_grad: bool = True,
 ) -> SetValues:
-    """g_eps and its gradient at 3-D points p for LED locations y (eqs. 5.36/5.39, spec §3.3).
+    """g_eps and its gradient at 3-D points p for LED locations y (eqs. 5.36/5.39, 5.96).
 
     All arguments broadcast: p, y, n_r (..., 3); k, c0 (...). The gradient keeps the first
     ``dim`` components (2-D runs estimate x, y with known heights).
@@ -115,7 +115,7 @@ def lambertian_values(
     g = c0 - u / denom  # eqs. 5.36 / 5.39
     grad = None
     if with_grad:
-        # grad g = n_R / D + k u r^(k-2) (x - y) / D^2                       (spec §3.3, eq. 5.96)
+        # grad g = n_R / D + k u r^(k-2) (x - y) / D^2                       (eq. 5.96)
         safe_r = np.where(r > 0, r, 1.0)
         coef = k * u * np.where(r > 0, rk / safe_r**2, 0.0) / denom**2
         grad = (n_r / denom[..., None] + coef[..., None] * diff)[..., :dim]
@@ -142,7 +142,7 @@ def build_sets(
 
     heights : (units,) m for 2-D runs (heights known), None for 3-D runs.
     cooperative : keep the unit-to-unit links; False keeps only the ceiling links.
-    eps : the epsilon of eqs. 5.36/5.39 [choice, spec §3.3: 1e-9; it only guards r -> 0].
+    eps : the epsilon of eqs. 5.36/5.39 [vlpnet's choice: 1e-9; it only guards r -> 0].
     """
     measurements = np.atleast_2d(np.asarray(measurements, dtype=float))
     n_units, dim = network.n_units, (3 if heights is None else 2)

@@ -2,7 +2,7 @@
 
 J = sum over links of sigma^-2 v v^T (eq. 5.12), where v in R^{3 N_V} holds grad_d alpha in the
 receiving unit's block and, for a cooperative link, -grad_d alpha in the transmitting unit's block
-(spec §2.3). The per-unit "individual CRLB" of Figs. 5.3/5.4 is sqrt(tr([J^-1]_jj)) (eq. 5.11).
+(eqs. 5.104-5.105). The per-unit "individual CRLB" of Figs. 5.3/5.4 is sqrt(tr([J^-1]_jj)) (eq. 5.11).
 In 2-D (known heights) the z rows and columns are dropped before inversion. A non-cooperative
 bound keeps only the ceiling links, which makes J block-diagonal. A unit whose position is not
 identifiable (J singular in its block) gets an infinite bound, never NaN.

@@ -1,6 +1,6 @@
 """The optical network as arrays: emitters (ceiling LEDs and unit LEDs), photodiodes and links.
 
-Notation follows thesis Ch. 5 (spec/seed004_ch5.md §2.1): unit j carries PD k at
+Notation follows Keskin's thesis, Ch. 5 (Sec. 5.1, eqs. 5.1-5.6): unit j carries PD k at
 x_j + a_{j,k} with normal n_{R,k}^{(j)}, and LED l at x_j + b_{j,l} with normal n_{T,l}^{(j)};
 ceiling LED l sits at y_l with normal n~_{T,l}. Every transmitter is an *emitter*: anchors come
 first and have ``emitter_unit == -1`` (their offset is their world position), unit LEDs follow

@@ -1,12 +1,13 @@
 """Measurement noise models and seeded per-link random streams.
 
-Models (thesis Sec. 5.5, spec/seed004_ch5.md §5):
+Models (Keskin 2018 thesis, Sec. 5.5):
 - ``gaussian``: P^ = alpha + eta, eta ~ N(0, sigma^2), fixed sigma (eq. 5.3 noise).
 - ``exponential``: subtractive, P^ = alpha - e with e ~ Exp(mean sigma), so every measurement error
   is negative and the true position lies in every Lambertian set (the consistent case of
-  Sec. 5.2.2 / eq. 5.13). [choice, spec §5] mean = std = sigma, "as in [93]".
-- ``shot-thermal``: the physical Komine-Nakagawa receiver noise (spec §6), Gaussian with a
-  signal-dependent variance: the shot term grows with the received power.
+  Sec. 5.2.2 / eq. 5.13). [vlpnet's choice] mean = std = sigma, as in the thesis's ref. [93].
+- ``shot-thermal``: the physical Komine-Nakagawa receiver noise (thesis Sec. 5.5: its ref. [135],
+  Ma et al., Eq. 6), Gaussian with a signal-dependent variance: the shot term grows with the
+  received power.
 - ``outliers``: Gaussian noise plus a positive NLOS bias on a random fraction of the links.
 - ``mismatch``: the medium's hardware (transmit powers, Lambertian orders) differs from the
   nominal hardware the estimators assume; the gains themselves change, not just the noise.
@@ -98,12 +99,13 @@ class ExponentialNoise:
 
 @dataclass(frozen=True)
 class SnrNoise:
-    """Additive white Gaussian noise whose std follows from an SNR in dB (seeds 001 and 002).
+    """Additive white Gaussian noise whose std follows from an SNR in dB (Shen 2020, Zhou 2018).
 
-    With ``reference_w`` (seed 001, spec/seed001.md §1.4) the SNR is nominal:
+    With ``reference_w`` (Shen, Li, Steendam 2020, eq. 7 and its SNR) the SNR is nominal:
     SNR = (A_R P_t R_p / (2 pi sigma_w))^2, so sigma_w = reference_w / 10^(SNR/20) with
-    reference_w = A_R P_t R_p / (2 pi). Without it (seed 002 eq. 46 [default A1]) the SNR is that of
-    the mean received power: sigma_w^2 = mean over the lit links of alpha^2 / 10^(SNR/10).
+    reference_w = A_R P_t R_p / (2 pi). Without it (Zhou et al. 2018, eq. 46, i.i.d. [vlpnet's choice: the
+    literal eq. 46 gives a CRB near 2 m, far from the paper's 0.1 m]) the SNR is that of the mean
+    received power: sigma_w^2 = mean over the lit links of alpha^2 / 10^(SNR/10).
     """
 
     snr_db: float
@@ -112,11 +114,11 @@ class SnrNoise:
 
     def _sigma(self, alpha: np.ndarray) -> float:
         if self.reference_w is not None:
-            return self.reference_w / 10.0 ** (self.snr_db / 20.0)  # seed 001 SNR definition
+            return self.reference_w / 10.0 ** (self.snr_db / 20.0)  # Shen 2020 SNR definition
         lit = np.asarray(alpha)[np.asarray(alpha) > 0]
         if lit.size == 0:
             raise ValueError("an SNR relative to the received power needs at least one lit link")
-        return float(np.sqrt(np.mean(lit**2) / 10.0 ** (self.snr_db / 10.0)))  # seed 002 eq. 46 [A1]
+        return float(np.sqrt(np.mean(lit**2) / 10.0 ** (self.snr_db / 10.0)))  # Zhou 2018 eq. 46, i.i.d.
 
     def sample(self, alpha, rngs):
         return alpha + self._sigma(alpha) * _per_link(rngs, alpha.shape[0], "standard_normal")
@@ -132,7 +134,7 @@ NOISE_MODELS = {"gaussian": GaussianNoise, "exponential": ExponentialNoise}
 
 ELEMENTARY_CHARGE_C = 1.602176634e-19  # q
 BOLTZMANN_J_PER_K = 1.380649e-23  # k_B
-# [choice, spec §6] the bandwidth that makes the background shot noise equal the thesis's
+# [vlpnet's choice] the bandwidth that makes the background shot noise equal the thesis's
 # calibrated sigma = 1.336e-8 W (with sigma_P = sigma_I / R_p); Komine's 100 MHz gives 6.8e-7 W,
 # which contradicts the thesis's 43/14 cm CRLB gains.
 CALIBRATED_BANDWIDTH_HZ = 5.667e4
@@ -140,7 +142,7 @@ CALIBRATED_BANDWIDTH_HZ = 5.667e4
 
 @dataclass(frozen=True)
 class ShotThermalNoise:
-    """Gaussian receiver noise with the Komine-Nakagawa variance (spec §6, Ma et al. Eq. 6 form).
+    """Gaussian receiver noise with the Komine-Nakagawa variance (thesis Sec. 5.5; Ma et al. Eq. 6).
 
     Photocurrent variance (A^2) at received optical power P_r = alpha (W):
 
@@ -149,7 +151,7 @@ class ShotThermalNoise:
                   + 16 pi^2 k T Gamma / g_m * eta^2 A^2 I_3 B^3           (FET channel thermal)
 
     Measurement domain: the units measure optical power, P^ = i / R_p, so the noise std in W is
-    sigma_P = sigma_I / R_p [choice, spec §6: "sigma_P = sigma_I / R_p"]. The shot term makes
+    sigma_P = sigma_I / R_p [vlpnet's choice]. The shot term makes
     sigma depend on each link's own power, so ``sigma_w(alpha)`` is per link and the Fisher
     information must be evaluated with it at the true alpha. A is this model's detector area
     (the capacitance scales with it), not each PD's area.
@@ -176,11 +178,11 @@ class ShotThermalNoise:
         background = 2 * q * self.background_current_a * self.i2 * b  # background shot
         feedback = 8 * np.pi * k_t / self.open_loop_gain * eta_a * self.i2 * b**2  # thermal, feedback
         fet = 16 * np.pi**2 * k_t * self.channel_noise_factor / self.transconductance_s * eta_a**2 * self.i3 * b**3
-        return shot + background + feedback + fet  # sigma_I^2, spec §6 (Komine-Nakagawa form)
+        return shot + background + feedback + fet  # sigma_I^2 (Komine-Nakagawa form)
 
     def sigma_w(self, alpha):
         """Per-link std (W) in the optical-power domain: sigma_I / R_p."""
-        return np.sqrt(self.current_variance_a2(np.asarray(alpha, float))) / self.responsivity_a_per_w  # spec §6
+        return np.sqrt(self.current_variance_a2(np.asarray(alpha, float))) / self.responsivity_a_per_w
 
     def sample(self, alpha, rngs):
         return alpha + self.sigma_w(alpha) * _per_link(rngs, alpha.shape[0], "standard_normal")

@@ -1,5 +1,5 @@
 """Shared pytest fixtures: a seeded generator, the repository root, the thesis Fig. 5.2 network
-(spec §5) as a channel.network.Network, and the scenarios of the papers."""
+(thesis Sec. 5.5) as a channel.network.Network, and the scenarios of the papers."""
 
 from collections.abc import Callable
 from pathlib import Path
@@ -25,7 +25,7 @@ def repo_root() -> Path:
 
 @pytest.fixture(scope="session")
 def shen_setup():
-    """The seed 001 scenario (7-PD receiver, 48 LEDs) as a pose problem with its truth."""
+    """The Shen 2020 scenario (7-PD receiver, 48 LEDs) as a pose problem with its truth."""
     from coordinator.scenario.pose_problem import pose_setup
     from coordinator.scenario.model import load_scenario
 
@@ -34,7 +34,7 @@ def shen_setup():
 
 @pytest.fixture(scope="session")
 def zhou_setup():
-    """The seed 002 scenario (one PD, 81 LEDs) as a pose problem with its truth."""
+    """The Zhou 2018 scenario (one PD, 81 LEDs) as a pose problem with its truth."""
     from coordinator.scenario.pose_problem import pose_setup
     from coordinator.scenario.model import load_scenario
 
@@ -67,7 +67,7 @@ def build_thesis_network(ceiling_w: float = 1.0, unit_led_w: float = 1.0) -> Net
     """The Sec. 5.5 network: 4 ceiling LEDs, 2 units with 2 PDs and 1 LED each, 8 links.
 
     Links 0-5 are the ceiling links (PD 1 of each unit sees three ceiling LEDs), link 6 is
-    V2.led1 -> V1 PD 2 and link 7 is V1.led1 -> V2 PD 2 (spec §5, connectivity).
+    V2.led1 -> V1 PD 2 and link 7 is V1.led1 -> V2 PD 2 (thesis Sec. 5.5, connectivity).
     """
     return Network(
         unit_ids=("V1", "V2"),
@@ -94,11 +94,11 @@ def thesis_network() -> Callable[..., Network]:
 
 @pytest.fixture
 def truth() -> np.ndarray:
-    """(units, 3) m true unit centres x1 = (2, 5, 1), x2 = (6, 6, 1.5) (spec §5)."""
+    """(units, 3) m true unit centres x1 = (2, 5, 1), x2 = (6, 6, 1.5) (thesis Sec. 5.5)."""
     return np.array([[2.0, 5.0, 1.0], [6.0, 6.0, 1.5]])
 
 
 @pytest.fixture
 def sigma_w() -> float:
-    """W, the calibrated noise std of every link (spec §6)."""
+    """W, the calibrated noise std of every link (calibrated on Fig. 5.3's 43 cm gain, scenarios/keskin2018.toml)."""
     return 1.336e-8

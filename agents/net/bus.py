@@ -5,9 +5,9 @@ After httpx's transports (STYLE.md §4): nodes see only ``publish``, ``subscribe
 ``MemoryBus`` buses attached to one ``MemoryHub`` deliver to each other in-process, so runtime
 tests need no network.
 
-Handlers always run on the event loop of the bus's owner. Zenoh callbacks run on a Zenoh thread,
-so ``ZenohBus`` copies the payload and hands it over with ``call_soon_threadsafe``; it never blocks
-in a callback (the 256-deep FIFO ``put`` deadlock of spec/zenoh_rerun_stack_notes.md §3) and it
+Handlers always run on the event loop of the bus's owner. Zenoh callbacks run on a Zenoh thread, so
+``ZenohBus`` copies the payload and hands it over with ``call_soon_threadsafe``; it never blocks in
+a callback (a ``put`` from a callback into a full 256-deep FIFO handler deadlocks Zenoh 1.x) and it
 undeclares every subscriber before closing its session (the exit hang).
 """
 
@@ -145,7 +145,8 @@ def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: S
     """A Zenoh config with multicast scouting off and explicit endpoints only.
 
     The lease (``transport/link/tx/lease``) bounds how long a frozen peer stays alive: 2 s makes a
-    freeze visible in under 3 s (spec/zenoh_rerun_stack_notes.md, liveliness timings).
+    freeze visible in under 3 s (measured: a SIGSTOPped peer's liveliness DELETE after 1.9 s,
+    against about 9 s with the default 10 s lease).
     Shared memory is off: by default (zenoh 1.10) every session that sends a message above 3 KB
     maps its own 16 MiB SHM pool, which took a 50-vehicle playback (one session per agent, the
     resent iterate histories over 3 KB) from 0.12 to 1.5 GiB; our messages are small and a few.

@@ -3,7 +3,7 @@ whether they are alive (liveliness), and when their cooperative sets must be dro
 
 A neighbour that leaves (liveliness DELETE: crash at once, freeze after the lease) keeps its last
 estimate for ``staleness_s``; after that its cooperative functions are dropped until it is back
-and has published again (issue 3: staleness and rejoin).
+and has published again (staleness and rejoin, see docs/distributed.md).
 """
 
 from __future__ import annotations

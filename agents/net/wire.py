@@ -1,4 +1,4 @@
-"""The wire format of the distributed runtime: key expressions and msgpack messages (DESIGN.md).
+"""The wire format of the distributed runtime: key expressions and msgpack messages (docs/distributed.md).
 
 Every key of a run lives under ``vlpnet/<run>/``:
 

@@ -1,13 +1,13 @@
-"""Cramér-Rao bounds of a receiver with an unknown pose (seeds 001 and 002).
+"""Cramér-Rao bounds of a receiver with an unknown pose (Shen 2020, Zhou 2018).
 
-Seed 001 (spec/seed001.md §5): J = sigma_w^-2 (grad h)^T (grad h) (eq. 26) over SO(3) x R^3 with
-the left-perturbation Jacobian of ``channel.pose.receiver``; CRB_r = [J^-1]_{1:3,1:3} (eq. 27) and the
-intrinsic orientation bound CRB_u = [J^-1]_{4:6,4:6} (eqs. 28-29, Bonnabel & Barrau), first order.
-A singular J (the pose is not identifiable) gives infinite bounds, never NaN.
+Shen, Li, Steendam 2020 (Sec. V, eqs. 23-29): J = sigma_w^-2 (grad h)^T (grad h) (eq. 26) over SO(3)
+x R^3 with the left-perturbation Jacobian of ``channel.pose.receiver``; CRB_r = [J^-1]_{1:3,1:3}
+(eq. 27) and the intrinsic orientation bound CRB_u = [J^-1]_{4:6,4:6} (eqs. 28-29, Bonnabel &
+Barrau), first order. A singular J (the pose is not identifiable) gives infinite bounds, never NaN.
 
-Seed 002 (spec/seed002.md §3): I = sum_m omega_m A_m (eqs. 32-44) over alpha = [x; u]. I always has
-the null vector [0; u] (only the direction of u is observable), so B = pinv(I), which equals the
-CRB constrained to ||u|| = 1 (spec §3); position sqrt tr B_xx, orientation sqrt tr B_uu (chord).
+Zhou, Lau, Chen, Cao 2018 (Prop. 1, App. E): I = sum_m omega_m A_m (eqs. 32-44) over alpha = [x; u].
+I always has the null vector [0; u] (only the direction of u is observable), so B = pinv(I), which
+equals the CRB constrained to ||u|| = 1; position sqrt tr B_xx, orientation sqrt tr B_uu (chord).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ class PoseBound:
     """sqrt tr of the position and orientation blocks of the bound, and the Fisher matrix."""
 
     position_m: float
-    orientation: float  # rad (seed 001, intrinsic) or chord ||u^ - u|| (seed 002)
+    orientation: float  # rad (Shen 2020, intrinsic) or chord ||u^ - u|| (Zhou 2018)
     fisher: np.ndarray  # (6, 6)
 
     @property
@@ -37,7 +37,7 @@ class PoseBound:
 
 
 def fisher_from_jacobian(jac: np.ndarray, sigma_w: np.ndarray | float, observed: np.ndarray) -> np.ndarray:
-    """(6, 6) sum over observed links of grad h grad h^T / sigma^2 (eq. 26; eq. 36 for seed 002).
+    """(6, 6) sum over observed links of grad h grad h^T / sigma^2 (Shen 2020 eq. 26; Zhou 2018 eq. 36).
 
     jac : (..., 6) per-link gradients; sigma_w and observed broadcast against jac[..., 0].
     """
@@ -70,7 +70,7 @@ def pose_crb(
 def pointing_crb(
     model: PoseModel, x: np.ndarray, u: np.ndarray, sigma_w: np.ndarray | float, observed: np.ndarray
 ) -> PoseBound:
-    """Position (m) and orientation (chord) CRB of seed 002 with B = pinv(I) (Prop. 1, rank 5)."""
+    """Position (m) and orientation (chord) CRB of Zhou 2018 with B = pinv(I) (Prop. 1, rank 5)."""
     _, jac = pointing_jacobian(model, x, u)
     info = fisher_from_jacobian(jac, sigma_w, np.asarray(observed).reshape(jac.shape[:-1]))  # eq. 36
     eigval = np.linalg.eigvalsh(info)

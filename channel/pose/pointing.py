@@ -1,12 +1,13 @@
-"""A single PD with an unknown pointing direction: h(x, u) and its gradient (seed 002).
+"""A single PD with an unknown pointing direction: h(x, u) and its gradient (Zhou 2018).
 
-Zhou, Xu, Chen et al., "Particle-assisted stochastic search for joint position and orientation
-estimation" (PASS), 2018 (spec/seed002.md §1, §3). The state is alpha = [x; u] in R^6 with u the
-PD axis, over-parameterised: only u / ||u|| enters the model (eq. 6), so the gain is that of
-``channel.pose.receiver`` for one PD at the centroid with world normal u / ||u||. A candidate outside the
-FOV gets h = 0 [default, spec §1: the clipped form].
+Zhou, Lau, Chen, Cao, "Simultaneous Positioning and Orientating (SPAO) for Visible Light
+Communications: Algorithm Design and Performance Analysis", IEEE TVT 67(12), 2018 (Secs. II-III).
+The state is alpha = [x; u] in R^6 with u the PD axis, over-parameterised: only u / ||u|| enters the
+model (eq. 6), so the gain is that of ``channel.pose.receiver`` for one PD at the centroid with
+world normal u / ||u||. A candidate outside the FOV gets h = 0 [vlpnet's choice: the clipped,
+physical form; eq. 6 goes negative there].
 
-Gradients (eqs. 63, 65; the paper's signs are those of -h, spec §3): grad_x h = dh/dv and
+Gradients (eqs. 63, 65; the paper's signs are those of -h): grad_x h = dh/dv and
 grad_u h = (I - u u^T) dh/dn / ||u||, so grad_u h is orthogonal to u and the Fisher information
 of eq. 36 has the null vector [0; u] (rank 5).
 """
@@ -21,7 +22,7 @@ __all__ = ["pointing_gains", "pointing_jacobian", "check_pointing_model"]
 
 
 def check_pointing_model(model: PoseModel) -> None:
-    """Raise ValueError unless the receiver is one PD at its centroid (the seed 002 model)."""
+    """Raise ValueError unless the receiver is one PD at its centroid (the Zhou 2018 model)."""
     if model.n_pds != 1 or np.linalg.norm(model.pd_offset) > 1e-12:
         raise ValueError(f"the pointing model needs one PD at the receiver centroid, got {model.n_pds} PD(s)")
 

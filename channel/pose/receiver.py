@@ -1,19 +1,20 @@
-"""A receiver with a pose: the RSS model h(r, R) and its Jacobian on SO(3) x R^3 (seed 001).
+"""A receiver with a pose: the RSS model h(r, R) and its Jacobian on SO(3) x R^3 (Shen 2020).
 
 Shen, Li, Steendam, "Simultaneous position and orientation estimation for visible light systems
-with multiple LEDs and multiple PDs", IEEE JSAC 38(8), 2020 (spec/seed001.md §1-§3).
+with multiple LEDs and multiple PDs", IEEE JSAC 38(8), 2020 (Secs. II-III).
 
 The receiver is a rigid body at r with rotation R (``x_world = r + R x_body``). PD j sits at
 r + R d_{j,0} with normal R n_{P,j,0}; LED i at r_{L,i} with normal n_{L,i}. The gain of link
-(i, j) is the Lambertian LOS gain of eqs. 4-6, gated by both fields of view (Pi of eq. 4 [default,
-spec §1.3]: cos theta >= cos theta_FOV, cos phi >= cos phi_FOV, both > 0; Pi has zero derivative).
+(i, j) is the Lambertian LOS gain of eqs. 4-6, gated by both fields of view (Pi of eq. 4 [vlpnet's
+choice]: cos theta >= cos theta_FOV, cos phi >= cos phi_FOV, both > 0; Pi has zero derivative).
 
 The Jacobian (eq. 12) has columns d/dr and d/domega at omega = 0 of h(r, exp(omega^) R), i.e. a
-*left* perturbation, in radians. We write eq. 14 [fix: spec §3, three rows] by the chain rule
-through the link vector v and the PD normal n_P: with g_v = dh/dv and g_n = dh/dn_P,
-dh/dr = g_v and dh/domega = (R d_{j,0}) x g_v + n_P x g_n, since dv/domega = -(R d_{j,0})^ and
-dn_P/domega = -(n_P)^. Rotations are numpy (..., 3, 3) matrices; exp, log and composition are
-scipy.spatial.transform.Rotation's. Responsivity R_p is 1 A/W (both seed papers), folded into P_t.
+*left* perturbation, in radians. We write eq. 14 [vlpnet's fix: the printed eq. 14 has two rows; the
+derivation needs three] by the chain rule through the link vector v and the PD normal n_P: with g_v
+= dh/dv and g_n = dh/dn_P, dh/dr = g_v and dh/domega = (R d_{j,0}) x g_v + n_P x g_n, since
+dv/domega = -(R d_{j,0})^ and dn_P/domega = -(n_P)^. Rotations are numpy (..., 3, 3) matrices; exp,
+log and composition are scipy.spatial.transform.Rotation's. Responsivity R_p is 1 A/W (both Shen
+2020 and Zhou 2018), folded into P_t.
 """
 
 from __future__ import annotations
@@ -123,7 +124,7 @@ def pose_jacobian(model: PoseModel, r: np.ndarray, R: np.ndarray) -> tuple[np.nd
     offset, normal, v = _links(model, np.asarray(r, float), np.asarray(R, float))
     n_pd = normal[..., :, None, :]
     h, g_v, g_n = gain_partials(model, v, n_pd)
-    d_omega = np.cross(offset[..., :, None, :], g_v) + np.cross(n_pd, g_n)  # eq. 14 [fix], left perturbation
+    d_omega = np.cross(offset[..., :, None, :], g_v) + np.cross(n_pd, g_n)  # eq. 14, three rows
     return h, np.concatenate([g_v, d_omega], axis=-1)
 
 

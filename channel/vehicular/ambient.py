@@ -1,6 +1,6 @@
 """Outdoor receiver noise: ambient light (sky, sun, other lamps) raises the background shot term.
 
-In the Komine-Nakagawa model (spec §6, ``channel.noise.ShotThermalNoise``) the background shot
+In the Komine-Nakagawa model (Keskin 2018, Sec. 5.5; ``channel.noise.ShotThermalNoise``) the background shot
 noise is 2 q I_bg I_2 B with I_bg the DC photocurrent of the ambient light. Outdoors the ambient
 optical power on a PD of area A under irradiance E (W/m^2, after the optical filter) is E A, so
 

@@ -1,4 +1,4 @@
-"""Connectivity of a moving fleet, recomputed every epoch (issue 6): FOVs, range, blocking.
+"""Connectivity of a moving fleet, recomputed every epoch: FOVs, range, blocking (thesis Sec. 5.1.3.2).
 
 A PD hears an emitter (a street or traffic light, or another vehicle's lamp) when
 - both ends are present (vehicles that have left or not yet entered carry no links),

@@ -1,4 +1,4 @@
-"""Specification of the Lambertian sets (eqs. 5.15-5.39, spec §3): values, gradients and tables."""
+"""Specification of the Lambertian sets (thesis eqs. 5.15-5.39): values, gradients and tables."""
 
 import numpy as np
 import pytest
@@ -9,7 +9,7 @@ from channel.links import link_gains
 from channel.measurements import draw_measurements
 from channel.noise import ExponentialNoise
 
-EPS = 1e-9  # spec §3.3 [choice]
+EPS = 1e-9  # [vlpnet's choice]
 
 
 def _unit(v):
@@ -88,7 +88,7 @@ def test_build_sets_gradient_matches_finite_differences_for_ceiling_and_cooperat
 
 def test_build_sets_uses_case2_for_ceiling_and_case1_for_cooperative_links(thesis_network, truth):
     # 2-D: ceiling links k = m + 3 = 4 and c0 = gamma / h^m with h = 4 m (V1) and 3.5 m (V2);
-    # cooperative links k = 3 and c0 = gamma. 3-D: every link k = 3, c0 = gamma (spec §3.2).
+    # cooperative links k = 3 and c0 = gamma. 3-D: every link k = 3, c0 = gamma (Sec. 5.2.4).
     net = thesis_network()
     s2 = _noiseless_sets(net, truth, dim=2)
     s3 = _noiseless_sets(net, truth, dim=3)

@@ -1,7 +1,8 @@
-"""Specification of the Fisher information (eqs. 5.10-5.12) and the per-unit CRLBs (spec §2.3, §7).
+"""Specification of the Fisher information (eqs. 5.10-5.12) and the per-unit CRLBs (eq. 5.11).
 
-Reference numbers are the prototype values of spec §7 (not printed in the thesis); the 300 mW
-3-D improvement 43.0 / 13.5 cm is what calibrated sigma = 1.336e-8 W (spec §6).
+Reference numbers are the values of vlpnet's reference prototype (an independent numpy run; not
+printed in the thesis); the 300 mW 3-D improvement 43.0 / 13.5 cm is what calibrated sigma =
+1.336e-8 W (thesis Sec. 5.5, Fig. 5.3).
 """
 
 import numpy as np
@@ -71,7 +72,7 @@ def test_fisher_information_2d_drops_the_height_rows_and_columns(thesis_network,
 
 
 def test_crlb_per_unit_3d_at_300mw_matches_reference(thesis_network, truth, sigma_w):
-    # spec §7 / §9 target 1: nc 1.466 / 0.837 m, c 1.036 / 0.702 m (measured 1.4656 / 0.8373 and
+    # reference prototype, Fig. 5.3 at 300 mW: nc 1.466 / 0.837 m, c 1.036 / 0.702 m (measured 1.4656 / 0.8373 and
     # 1.0356 / 0.7018).
     net = thesis_network(ceiling_w=0.3, unit_led_w=1.0)
     nc = crlb_per_unit(net, truth, _sigmas(net, sigma_w), dim=3, cooperative=False)
@@ -85,7 +86,7 @@ def test_crlb_per_unit_3d_at_300mw_matches_reference(thesis_network, truth, sigm
 @pytest.mark.parametrize("sigma_w_", [1e-10, 1.336e-8, 1e-6])
 def test_crlb_per_unit_improvement_ratio_is_independent_of_sigma(thesis_network, truth, sigma_w_):
     # Every bound scales linearly with sigma, so the ratio of the two improvements is fixed by the
-    # geometry: 3.17 (spec §2.3, §6; the thesis' 43/14 = 3.07).
+    # geometry: 3.17 (the thesis' 43/14 = 3.07).
     net = thesis_network(ceiling_w=0.3)
     nc = crlb_per_unit(net, truth, _sigmas(net, sigma_w_), cooperative=False)
     c = crlb_per_unit(net, truth, _sigmas(net, sigma_w_), cooperative=True)
@@ -95,18 +96,18 @@ def test_crlb_per_unit_improvement_ratio_is_independent_of_sigma(thesis_network,
 
 
 def test_crlb_per_unit_noncooperative_scales_as_inverse_ceiling_power(thesis_network, truth, sigma_w):
-    # alpha is linear in P_c, so J_nc scales as P_c^2 and the bound as 1 / P_c (spec §7).
+    # alpha is linear in P_c, so J_nc scales as P_c^2 and the bound as 1 / P_c.
     powers = np.array([0.01, 0.3, 1.0, 10.0])
     bounds = np.array(
         [crlb_per_unit(thesis_network(p), truth, np.full(8, sigma_w), cooperative=False) for p in powers]
     )
     assert_allclose(bounds * powers[:, None], np.broadcast_to(bounds[1] * 0.3, bounds.shape), rtol=1e-9)
-    assert_allclose(bounds[2], [0.4397, 0.2512], atol=1e-4, rtol=0)  # the 1 W row of spec §7
+    assert_allclose(bounds[2], [0.4397, 0.2512], atol=1e-4, rtol=0)  # the 1 W row of the reference prototype
 
 
 def test_crlb_per_unit_cooperation_never_hurts_and_vanishes_at_high_ceiling_power(thesis_network, truth, sigma_w):
     # Adding links adds information: c <= nc at every P_c; the relative gain fades as P_c grows
-    # (spec §7 Fig. 5.3 table: 10 W gives 0.0440 -> 0.0398 and 0.0251 -> 0.0243).
+    # (reference prototype, Fig. 5.3: 10 W gives 0.0440 -> 0.0398 and 0.0251 -> 0.0243).
     rel_gain = []
     for p in (0.01, 0.3, 10.0):
         net = thesis_network(p)
@@ -121,7 +122,7 @@ def test_crlb_per_unit_cooperation_never_hurts_and_vanishes_at_high_ceiling_powe
 
 def test_crlb_per_unit_cooperative_saturates_with_unit_led_power(thesis_network, truth, sigma_w):
     # Fig. 5.4 (P_c = 1 W): as P_v grows the cooperative links become exact relative measurements
-    # and the bound saturates at 0.3093 / 0.2099 m (spec §7); the noncooperative bound ignores P_v.
+    # and the bound saturates at 0.3093 / 0.2099 m (reference prototype); the noncooperative bound ignores P_v.
     net = thesis_network(ceiling_w=1.0, unit_led_w=1000.0)
     c = crlb_per_unit(net, truth, _sigmas(net, sigma_w), cooperative=True)
     assert_allclose(c, [0.309, 0.210], atol=2e-3, rtol=0)
@@ -135,7 +136,7 @@ def test_crlb_per_unit_cooperative_saturates_with_unit_led_power(thesis_network,
 
 
 def test_crlb_2d_rms_over_units_at_300mw_matches_reference(thesis_network, truth, sigma_w):
-    # Fig. 5.5 reference: sqrt(tr J^-1 / N_V) with the heights known, 0.442 nc / 0.252 c (spec §7).
+    # Fig. 5.5 reference: sqrt(tr J^-1 / N_V) with the heights known, 0.442 nc / 0.252 c (reference prototype).
     net = thesis_network(ceiling_w=0.3)
     rms = {
         coop: np.sqrt(np.mean(crlb_per_unit(net, truth, _sigmas(net, sigma_w), dim=2, cooperative=coop) ** 2))

@@ -1,4 +1,4 @@
-"""Specification of the noise models and of the per-link random streams (spec §5, §6).
+"""Specification of the noise models and of the per-link random streams (thesis Sec. 5.5).
 
 Statistical bounds are 5 standard errors over N = 20000 draws per link: for the sample mean
 sigma / sqrt(N); for the sample std sigma / sqrt(2N) (Gaussian) and sigma sqrt(2 / N)

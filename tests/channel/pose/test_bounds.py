@@ -1,4 +1,4 @@
-"""CRBs of the pose problems (seed 001 eqs. 25-29, seed 002 Prop. 1)."""
+"""CRBs of the pose problems (Shen 2020 eqs. 25-29, Zhou 2018 Prop. 1)."""
 
 import numpy as np
 from numpy.testing import assert_allclose
@@ -28,7 +28,7 @@ def test_pose_crb_blocks_equal_schur_complements(shen_setup):
 
 
 def test_pose_crb_matches_spec_value_at_the_path_start(shen_setup):
-    # spec seed001 §7.2: path-mean 0.123 m / 9.25 deg at 20 dB; the path start is a mid value
+    # reference prototype: path-mean 0.123 m / 9.25 deg at 20 dB; the path start is a mid value
     p = shen_setup.problem
     bound = pose_crb(p.model, shen_setup.r_true, shen_setup.R_true, p.sigma_w, p.observed)
     assert 0.05 < bound.position_m < 0.2
@@ -60,7 +60,7 @@ def test_pointing_fisher_equals_finite_difference_jtwj(zhou_setup, rng):
 
 
 def test_pointing_crb_scales_as_distance_powers(zhou_setup):
-    # spec seed002 R3: scaling every LED-UE vector by c multiplies tr B_x by c^6 and tr B_u by c^4
+    # Zhou 2018 Thms. 3-4: scaling every LED-UE vector by c multiplies tr B_x by c^6 and tr B_u by c^4
     from dataclasses import replace
 
     p = zhou_setup.problem

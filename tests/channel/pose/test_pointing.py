@@ -1,4 +1,4 @@
-"""The one-PD pointing model of seed 002 (eqs. 6, 63, 65)."""
+"""The one-PD pointing model of Zhou 2018 (eqs. 6, 63, 65)."""
 
 import numpy as np
 from numpy.testing import assert_allclose

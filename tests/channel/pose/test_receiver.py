@@ -1,4 +1,4 @@
-"""The pose model h(r, R) of seed 001 and its left-perturbation Jacobian (eqs. 6, 12, 14)."""
+"""The pose model h(r, R) of Shen 2020 and its left-perturbation Jacobian (eqs. 6, 12, 14)."""
 
 import numpy as np
 import pytest
