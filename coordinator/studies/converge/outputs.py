@@ -26,7 +26,7 @@ from coordinator.scenario.model import Scenario
 
 __all__ = ["case_row", "write_outputs", "CHECKPOINTS"]
 
-CHECKPOINTS = (1, 10, 100, 300)  # the iterations at which spec §7 quotes the residual
+CHECKPOINTS = (1, 10, 100, 300)  # the iterations at which docs/noise-and-convergence.md quotes the residual
 
 
 def _csv(header: list[str], rows: list[list[Any]]) -> str:

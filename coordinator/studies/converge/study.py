@@ -1,6 +1,6 @@
 """Convergence testing under noise models: every algorithm x noise model x cooperation mode on a
 fixed iteration budget with the delta rule off, as in the thesis' residual curves (Figs. 5.6 and
-5.8, spec §4.4: "the residual curves use a fixed 300 iterations"), each trial classified by
+5.8, over a fixed 300 iterations [vlpnet's choice]), each trial classified by
 ``agents.convergence.classify_runs``.
 
 Orchestration only (no files): ``coordinator.studies.converge.outputs`` writes the results.
@@ -17,7 +17,9 @@ import numpy as np
 from agents.convergence import Convergence, ConvergenceReport, classify_runs
 from anchors.estimators.base import Status
 from coordinator.run.runner import RunSpec, run_local
-from coordinator.scenario.model import Scenario, ScenarioError, noise_model_fields, scenario_from_dict
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import Scenario, scenario_from_dict
+from coordinator.scenario.schema import noise_model_fields
 
 __all__ = ["ConvergeSpec", "ConvergenceCase", "noise_variant", "run_study", "DELTA_OFF"]
 

@@ -36,7 +36,8 @@ import numpy as np
 from coordinator.errors import BadInput
 from coordinator.run.interrupts import terminate_as_interrupt
 from coordinator.run.metrics import error_stats
-from coordinator.scenario.model import Scenario, ScenarioError, scenario_from_dict
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import Scenario, scenario_from_dict
 from coordinator.studies.sweep.grid import grid_points
 
 __all__ = ["SweepPlan", "SweepTask", "SweepResult", "run_sweep", "point_seed", "scenario_hash",
@@ -152,7 +153,7 @@ def run_task(task: SweepTask) -> dict[str, str] | None:
 
 
 def _rms(v: np.ndarray) -> float:
-    """RMS over units of per-unit bounds (DESIGN.md: crlb_rmse_m)."""
+    """RMS over units of per-unit bounds (summary.json's crlb_rmse_m)."""
     return float(np.sqrt(np.mean(np.asarray(v, float) ** 2)))
 
 

@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 
 from coordinator.errors import BadInput
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import Scenario
 from coordinator.scenario.overrides import parse_value
-from coordinator.scenario.model import Scenario, ScenarioError
 
 __all__ = ["parse_values", "parse_axes", "grid_points", "check_axes"]
 

@@ -1,4 +1,4 @@
-"""Keskin 2018, Chapter 5 (cooperative VLP, Sec. 5.5): Figs. 5.3-5.8 and the claims of spec §8.
+"""Keskin 2018, Chapter 5 (cooperative VLP, Sec. 5.5): Figs. 5.3-5.8 and the claims of its Sec. 5.5.
 
 - Figs. 5.3/5.4: per-unit 3-D CRLB sqrt tr [J^-1]_jj (eqs. 5.11-5.12), cooperative and not, against
   the ceiling power P_c (P_v = 1 W) and the unit-LED power P_v (P_c = 1 W).
@@ -7,10 +7,10 @@
   are `vlpnet sweep` runs, so the full run is resumable and uses worker processes.
 - Figs. 5.6/5.8: residual curves of eq. 5.103 at P_c = 100 mW and 1 W, 300 iterations.
 
-Settings [choice]: the full run uses 200 trials per point and the MLE with 100 starts under
-Gaussian noise (thesis Sec. 5.5) and 25 under exponential noise, as the spec §7 prototype did, so
-that its table compares like with like; a start costs the same under both noises, and the
-exponential MLE is the weaker baseline anyway (it assumes Gaussian noise).
+Settings [vlpnet's choice]: the full run uses 200 trials per point and the MLE with 100 starts under
+Gaussian noise (thesis Sec. 5.5) and 25 under exponential noise, as vlpnet's reference prototype (an
+independent numpy run) did, so that its table compares like with like; a start costs the same under
+both noises, and the exponential MLE is the weaker baseline anyway (it assumes Gaussian noise).
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ def _plans(base: Scenario, settings: Settings) -> list[tuple[str, str, SweepPlan
 
 def claims(*, quick: bool, out_dir: Path, progress: Callable[[int, int], None] | None,
            workers: int = 1) -> list[Claim]:
-    """Regenerate Figs. 5.3-5.8 under ``out_dir/figures`` and check every claim of spec §8."""
+    """Regenerate Figs. 5.3-5.8 under ``out_dir/figures`` and check every claim of thesis Sec. 5.5."""
     settings = QUICK if quick else FULL
     base = load_scenario(_SCENARIO)
     fig_dir, run_dir = out_dir / "figures", out_dir / "runs" / PAPER

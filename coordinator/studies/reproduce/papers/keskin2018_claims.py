@@ -1,7 +1,7 @@
-"""The claims of thesis Sec. 5.5 (spec/seed004_ch5.md §8), each checked against vlpnet's numbers.
+"""The claims of thesis Sec. 5.5 (Keskin 2018, Figs. 5.3-5.8), each checked against vlpnet's numbers.
 
 Every check is stated in its ``reason``: what was compared and with which tolerance. "Low SNR" is
-P_c <= 100 mW and "high SNR" P_c >= 1 W, as in the spec's tables. The prototype numbers of spec §7
+P_c <= 100 mW and "high SNR" P_c >= 1 W, as in the tables below. The numbers of vlpnet's reference prototype
 (an independent numpy/scipy run, not the thesis) are printed beside vlpnet's in details.md.
 """
 
@@ -18,9 +18,9 @@ from coordinator.studies.reproduce.claims import Claim
 __all__ = ["build", "write_details", "PROTOTYPE_RMSE"]
 
 _KEY = "anchors.*.power_w"
-_TAIL_START = 200  # n > 200: the tail level of a residual curve (spec §7)
+_TAIL_START = 200  # n > 200: the tail level of a residual curve (as for the reference prototype)
 
-# spec §7 [proto] RMSE (m) at 10 mW ... 10 W: (csgp nc, csgp c, ccgp nc, ccgp c, mle nc, mle c)
+# reference prototype RMSE (m) at 10 mW ... 10 W: (csgp nc, csgp c, ccgp nc, ccgp c, mle nc, mle c)
 PROTOTYPE_RMSE = {
     "gaussian": {0.01: (3.401, 2.831, 4.335, 3.485, 5.576, 5.235), 0.03: (2.826, 2.128, 3.495, 2.556, 4.465, 3.632),
                  0.1: (1.775, 1.172, 1.901, 1.126, 2.146, 1.260), 0.3: (0.845, 0.496, 0.911, 0.471, 0.757, 0.241),
@@ -76,8 +76,8 @@ def _claim_fig53(b: dict, paper: str) -> Claim:
                  f"{gain[0]:.1f} / {gain[1]:.1f} cm (ratio {gain[0] / gain[1]:.2f}); coop/non-coop CRLB "
                  f"{', '.join(f'{v:.2f}' for v in ratio_lo)} at 10 mW -> {', '.join(f'{v:.2f}' for v in ratio_hi)} at 10 W",
                  bool(holds), "within 1 cm of each printed gain, VLC 1 > VLC 2, and the coop/non-coop ratio rising "
-                 "with P_c. sigma was calibrated on VLC 1's 43 cm (spec §6), so VLC 2's gain and the ratio "
-                 "(thesis 43/14 = 3.07) are the independent checks")
+                 "with P_c. sigma was calibrated on VLC 1's 43 cm (Fig. 5.3 at 300 mW), so VLC 2's gain and the "
+                 "ratio (thesis 43/14 = 3.07) are the independent checks")
 
 
 def _claim_fig54(b: dict, paper: str) -> Claim:
@@ -197,7 +197,8 @@ def _claim_fig57(g: list[dict[str, str]], e: list[dict[str, str]], paper: str) -
     return Claim(paper, "Fig. 5.7", "With subtractive exponential noise the algorithms do slightly better than with "
                  "Gaussian noise at low SNR, while the MLE does worse", "qualitative", value, bool(holds),
                  "every algorithm and mode below its Gaussian RMSE at every P_c <= 100 mW, and the MLE above; "
-                 "exponential noise has mean = std = sigma [choice, spec §5], the most likely gap to the thesis")
+                 "exponential noise has mean = std = sigma [vlpnet's choice, as in the thesis's ref. [93]], "
+                 "the most likely gap to the thesis")
 
 
 def _claim_fig58(res_e: dict, res_g: dict, paper: str) -> Claim:
@@ -220,7 +221,7 @@ def _claim_fig58(res_e: dict, res_g: dict, paper: str) -> Claim:
 
 def build(*, crlb_pc: dict, crlb_pv: dict, rows: dict[str, list[dict[str, str]]], residuals: dict,
           paper: str) -> list[Claim]:
-    """The nine claims of spec §8, in the order of the thesis' figures."""
+    """The nine claims of thesis Sec. 5.5, in the order of the thesis' figures."""
     g, e = rows["gaussian"], rows["exponential"]
     return [
         _claim_fig53(crlb_pc, paper), _claim_fig54(crlb_pv, paper), _claim_fig55_gain(g, paper),
@@ -243,12 +244,12 @@ def _table(noise: str, rows: list[dict[str, str]]) -> list[str]:
 
 def write_details(path: Path, *, settings: str, rows: dict[str, list[dict[str, str]]], figures: list[Path],
                   out_dir: Path) -> None:
-    """details.md: the settings and the RMSE tables, vlpnet (prototype of spec §7 in brackets)."""
+    """details.md: the settings and the RMSE tables, vlpnet (reference prototype in brackets)."""
     lines = [f"Settings: {settings}. The full run uses 200 trials per point and 100 MLE starts under Gaussian "
-             "noise (thesis Sec. 5.5) and 25 under exponential noise (as the spec §7 prototype, so that its "
+             "noise (thesis Sec. 5.5) and 25 under exponential noise (as the reference prototype, so that its "
              "table compares like with like).", ""]
     for noise, title in (("gaussian", "Fig. 5.5, Gaussian noise"), ("exponential", "Fig. 5.7, subtractive exponential noise")):
-        lines += [f"**RMSE (m), {title}**: vlpnet (spec §7 prototype in brackets, not thesis numbers)", ""]
+        lines += [f"**RMSE (m), {title}**: vlpnet (reference prototype in brackets, not thesis numbers)", ""]
         lines += _table(noise, rows[noise]) + [""]
     lines += ["Figures: " + ", ".join(f"[{f.name}]({os.path.relpath(f, out_dir)})" for f in figures), ""]
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,8 +1,9 @@
-"""Reproduction of Shen, Li, Steendam, JSAC 2020 (seed 001): SPO with DLT, GN and IPM, and its CRB.
+"""Reproduction of Shen, Li, Steendam, IEEE JSAC 2020: SPO with DLT, GN and IPM, and its CRB.
 
 The paper prints no numbers, only curves and sentences, so each claim compares vlpnet with the
-paper's statement and with the spec's own prototype numbers (spec/seed001.md §7.2, marked
-"spec"). Setup: scenarios/shen2020.toml (48 LEDs, 7-PD receiver), the elliptic path of spec §6
+paper's statement and, where one exists, with the number of vlpnet's reference prototype (an
+independent numpy run under the same setup, marked "reference prototype"). Setup:
+scenarios/shen2020.toml (48 LEDs, 7-PD receiver), the elliptic path of the paper's Sec. VI
 (A_z = 0.5 m, theta_R = 0), nominal SNR. Monte Carlo: every path point x trial is one batch entry
 of the estimators. ``quick`` shrinks the path samples, trials and the receiver-design grid.
 """
@@ -34,7 +35,7 @@ __all__ = ["claims", "path_poses", "receiver_model"]
 
 PAPER = "shen2020"
 SCENARIO = SCENARIOS_DIR / "shen2020.toml"
-REFERENCE_W = 1.25e-5  # A_R P_t R_p / (2 pi), the nominal SNR reference (spec §1.4)
+REFERENCE_W = 1.25e-5  # A_R P_t R_p / (2 pi), the nominal SNR reference (eq. 7)
 _SIZES = {
     True: {"path": 6, "trials": 10, "grid_m": 1.0, "orientations": 2, "noiseless": 6},
     False: {"path": 24, "trials": 25, "grid_m": 0.5, "orientations": 3, "noiseless": 36},
@@ -42,7 +43,10 @@ _SIZES = {
 
 
 def path_poses(theta_r: np.ndarray, theta_R: float = 0.0, a_z: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-    """Positions (n, 3) m and rotations (n, 3, 3) along the spec's elliptic path (spec §6)."""
+    """Positions (n, 3) m and rotations (n, 3, 3) along the elliptic path of Sec. VI.
+
+    [vlpnet's reading: the paper describes the path in words and Fig. 7, without a formula.]
+    """
     t = np.asarray(theta_r, float)
     p = np.column_stack([4 + 2.5 * np.sin(t), 3 + 1.5 * np.cos(t), 1.5 + a_z * np.sin(3 * t)])
     dp = np.column_stack([2.5 * np.cos(t), -1.5 * np.sin(t), 3 * a_z * np.cos(3 * t)])
@@ -72,7 +76,7 @@ def receiver_model(theta_p_deg: float = 40.0, leds: tuple[int, int] = (8, 6)) ->
 
 
 def _sigma(snr_db: float) -> float:
-    return REFERENCE_W / 10 ** (snr_db / 20)  # spec §1.4
+    return REFERENCE_W / 10 ** (snr_db / 20)  # the paper's SNR definition
 
 
 def _problem(model: PoseModel, snr_db: float) -> PoseProblem:
@@ -116,7 +120,7 @@ def _jacobian_check(model, rng) -> float:
 
 
 def _dlt_check(model, r, R) -> float:
-    """Max position error of the DLT from the exact ceiling points (spec target 2)."""
+    """Max position error of the DLT from the exact ceiling points (Sec. IV)."""
     n = np.einsum("tab,pb->tpa", R, model.pd_normal)
     qc = r[:, None, :2] + ((3.0 - r[:, None, 2]) / n[..., 2])[..., None] * n[..., :2]
     r_hat, R_hat, ok = dlt_pose(model.pd_normal / model.pd_normal[:, 2:], qc, np.ones(qc.shape[:2], bool), 3.0)
@@ -129,7 +133,7 @@ def _tick(progress, done, total):
 
 
 def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
-    """The claims of seed 001 with vlpnet's numbers; figures into ``out_dir/figures``."""
+    """The claims of Shen 2020 with vlpnet's numbers; figures into ``out_dir/figures``."""
     size = _SIZES[bool(quick)]
     figures = figures_dir(out_dir)  # where the report looks (coordinator.studies.reproduce.papers contract)
     rng = np.random.default_rng(2020)
@@ -142,16 +146,16 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
 
     jac_err = _jacobian_check(model, rng)
     claim("eq. 14", "analytic Jacobian on SO(3) x R^3 (left perturbation) matches central differences",
-          "relative error < 1e-6 (spec target 1)", f"max relative error {jac_err:.1e}", jac_err < 1e-6)
+          "relative error < 1e-6", f"max relative error {jac_err:.1e}", jac_err < 1e-6)
     theta = np.linspace(0, 2 * np.pi, size["path"], endpoint=False) + np.pi / size["path"]
     r, R = path_poses(theta)
     dlt_err = _dlt_check(model, r, R)
     claim("Sec. IV, eqs. 30-33", "the DLT returns the pose exactly from exact ceiling points",
-          "machine precision (spec target 2)", f"max position error {dlt_err:.1e} m", dlt_err < 1e-9)
+          "machine precision", f"max position error {dlt_err:.1e} m", dlt_err < 1e-9)
     steps += 1
     _tick(progress, steps, total)
 
-    # noiseless convergence (spec target 3)
+    # noiseless convergence (Sec. III)
     rn, Rn = path_poses(np.linspace(0, 2 * np.pi, size["noiseless"], endpoint=False))
     p0 = _problem(model, 20.0)
     y0 = pose_gains(model, rn, Rn)
@@ -160,13 +164,13 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
         res = est.estimate(y0, p0, rng=rng)
         worst[name] = float(np.max(np.linalg.norm(res.x[:, 0] - rn, axis=-1)))
     claim("Sec. III", "from the DLT and the centre starts (best cost kept) IPM and GN reach the noiseless truth",
-          "error <= 1e-6 m at every path point (spec target 3)",
+          "error <= 1e-6 m at every path point",
           f"max error IPM {worst['IPM']:.1e} m, GN {worst['GN']:.1e} m over {len(rn)} points",
           max(worst.values()) <= 1e-6)
     steps += 1
     _tick(progress, steps, total)
 
-    # CRB along the path (spec target 4, Fig. 7)
+    # CRB along the path (Fig. 7)
     t360 = np.radians(np.arange(0, 360, 2 if quick else 1))
     r360, R360 = path_poses(t360)
     crb20 = _crbs(model, r360, R360, 20.0)
@@ -174,7 +178,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     ratio = float(np.mean(crb10[:, 0] / crb20[::10, 0]))
     mean_pos, mean_rot = float(crb20[:, 0].mean()), float(np.degrees(crb20[:, 1].mean()))
     claim("Fig. 7 / eqs. 25-29", "path-mean CRB at 20 dB (theta_R = 0, A_z = 0.5 m)",
-          "spec: 0.123 m / 9.25 deg (paper: curve only)", f"{mean_pos:.3f} m / {mean_rot:.2f} deg",
+          "reference prototype: 0.123 m / 9.25 deg (paper: curve only)", f"{mean_pos:.3f} m / {mean_rot:.2f} deg",
           abs(mean_pos / 0.123 - 1) < 0.05 and abs(mean_rot / 9.25 - 1) < 0.05)
     claim("Fig. 9", "the CRB scales with sigma_w: sqrt tr CRB grows sqrt(10) from 20 to 10 dB",
           "sqrt(10) = 3.162", f"{ratio:.4f}", abs(ratio - np.sqrt(10)) < 1e-6)
@@ -185,7 +189,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     steps += 1
     _tick(progress, steps, total)
 
-    # Monte Carlo at 20 and 10 dB along the path (spec target 5, Figs. 6-7)
+    # Monte Carlo at 20 and 10 dB along the path (Figs. 6-7)
     estimators = {"IPM": SpoInteriorPoint(), "GN": SpoGaussNewton(), "BAS": SpoBaseline()}
     crb_path20, crb_path10 = _crbs(model, r, R, 20.0), _crbs(model, r, R, 10.0)
     mc20 = _monte_carlo(model, r, R, 20.0, size["trials"], estimators, rng, history=True)
@@ -198,7 +202,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     pos_ratio = mc20["IPM"][0].mean() / crb_path20[:, 0].mean()
     rot_ratio = mc20["IPM"][1].mean() / crb_path20[:, 1].mean()
     claim("Figs. 6-7", "at 20 dB the IPM reaches the CRB (path average, position and orientation)",
-          "reaches the CRB; spec: within ~10%",
+          "reaches the CRB; reference prototype: within ~10%",
           f"RMSE/CRB = {pos_ratio:.2f} (position), {rot_ratio:.2f} (orientation); "
           f"{mc20['IPM'][0].mean():.3f} m vs {crb_path20[:, 0].mean():.3f} m, "
           f"{np.degrees(mc20['IPM'][1].mean()):.2f} vs {np.degrees(crb_path20[:, 1].mean()):.2f} deg, {n_mc} trials",
@@ -206,7 +210,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     gn10, ipm10 = mc10["GN"][0].mean(), mc10["IPM"][0].mean()
     claim("Fig. 7", "at 10 dB the IPM beats GN (GN has outliers outside the room)", "IPM < GN",
           f"position RMSE IPM {ipm10:.3f} m, GN {gn10:.3f} m (CRB {crb_path10[:, 0].mean():.3f} m)", ipm10 <= gn10,
-          "" if ipm10 <= gn10 else "with backtracking GN rarely leaves the room (spec §7.2 saw the same)")
+          "" if ipm10 <= gn10 else "with backtracking GN rarely leaves the room (the reference prototype saw the same)")
     bas20, bas10 = mc20["BAS"][0].mean(), mc10["BAS"][0].mean()
     bas_rot = float(np.degrees(mc20["BAS"][1].mean()))
     true_angle = float(np.degrees(np.mean(np.linalg.norm(Rotation.from_matrix(R).as_rotvec(), axis=-1))))
@@ -214,15 +218,16 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
           "about the same at 10 and 20 dB", f"{bas10:.3f} m at 10 dB, {bas20:.3f} m at 20 dB",
           bas10 / bas20 < 1.5)
     claim("Fig. 7", "the baseline's orientation error is the rotation angle of R itself",
-          "spec: path mean about 94 deg", f"{bas_rot:.1f} deg (angle of R over these points {true_angle:.1f} deg)",
+          "reference prototype: path mean about 94 deg",
+          f"{bas_rot:.1f} deg (angle of R over these points {true_angle:.1f} deg)",
           abs(bas_rot - true_angle) < 1e-6)
     curves = {k: v[2] for k, v in mc20.items() if v[2] is not None}
     write_convergence_figure(curves, (crb_path20[:, 0].mean(), np.degrees(crb_path20[:, 1].mean())),
                              figures / "shen2020_fig6_convergence.png",
-                             title=f"seed 001 Fig. 6: RMSE vs iteration, 20 dB, {n_mc} trials")
+                             title=f"Shen 2020, Fig. 6: RMSE vs iteration, 20 dB, {n_mc} trials")
     _path_figure(theta, crb_path20, crb_path10, mc20, mc10, figures / "shen2020_fig7_path.png")
 
-    # receiver design (Fig. 11, spec target 7)
+    # receiver design (Fig. 11)
     tilts = np.arange(20, 81, 10)
     unified = _design_sweep(tilts, size, rng)
     best = int(tilts[np.argmin(unified)])
@@ -242,7 +247,7 @@ def _circular_peaks(values: np.ndarray) -> np.ndarray:
 
 
 def _design_sweep(tilts, size, rng) -> np.ndarray:
-    """Mean unified CRB over a grid (z <= 2.5 m) x random orientations, per ring tilt (spec §6)."""
+    """Mean unified CRB over a grid (z <= 2.5 m) x random orientations, per ring tilt (Fig. 11)."""
     g = size["grid_m"]
     axes = [np.arange(g / 2, top, g) for top in (8.0, 6.0, 2.5)]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
@@ -276,7 +281,7 @@ def _path_figure(theta, crb20, crb10, mc20, mc10, path: Path) -> None:
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7, ncol=2)
-    fig.suptitle("seed 001 Fig. 7: RMSE along the path (theta_R = 0)")
+    fig.suptitle("Shen 2020, Fig. 7: RMSE along the path (theta_R = 0)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -1,10 +1,12 @@
-"""Reproduction of Zhou et al. 2018 (seed 002): PASS against its baselines, and its CRB.
+"""Reproduction of Zhou, Lau, Chen, Cao, IEEE TVT 2018 (SPAO): PASS against its baselines and
+its CRB.
 
-Setup (spec/seed002.md §4 and its defaults): scenarios/zhou2018.toml (9 x 9 x 4 m, 81 LEDs, one
-PD), UE x, y ~ U[0, 9], z ~ U[0, 3], axis uniform on the upper hemisphere, SNR relative to the
-mean received power [A1], eta = 0. Every trial has its own lit set Omega_R and noise level, so
-trials run one at a time; each estimator is vectorised over its particles. Errors: position
-||x^ - x|| (m), orientation the chord ||u^ - u|| (the paper's metric). ``quick`` uses fewer
+Setup (the paper's Sec. VI-A, with vlpnet's defaults where it is silent): scenarios/zhou2018.toml
+(9 x 9 x 4 m, 81 LEDs, one PD), UE x, y ~ U[0, 9], z ~ U[0, 3], axis uniform on the upper hemisphere,
+SNR relative to the mean received power [vlpnet's choice: i.i.d. noise, as the text states; the
+literal eq. 46 gives a CRB near 2 m], eta = 0. Every trial has its own lit set Omega_R and noise
+level, so trials run one at a time; each estimator is vectorised over its particles. Errors:
+position ||x^ - x|| (m), orientation the chord ||u^ - u|| (the paper's metric). ``quick`` uses fewer
 trials and SNR points.
 """
 
@@ -45,7 +47,10 @@ def _model():
 
 
 def random_problem(model, rng: np.random.Generator, snr_db: float):
-    """(problem, x, u) for a random UE pose [defaults A5]; None if fewer than 5 LEDs are lit."""
+    """(problem, x, u) for a random UE pose, None if fewer than 5 LEDs are lit.
+
+    [vlpnet's choice: the paper gives no distribution] axis uniform on the upper hemisphere, z ~ U[0, 3].
+    """
     x = rng.uniform(0, 1, 3) * np.array([9.0, 9.0, 3.0])
     g = rng.standard_normal(3)
     g[2] = abs(g[2])
@@ -54,7 +59,7 @@ def random_problem(model, rng: np.random.Generator, snr_db: float):
     lit = h > 0
     if lit.sum() < 5:
         return None
-    sigma = float(np.sqrt(np.mean(h[lit] ** 2) / 10 ** (snr_db / 10)))  # eq. 46 [default A1]
+    sigma = float(np.sqrt(np.mean(h[lit] ** 2) / 10 ** (snr_db / 10)))  # eq. 46, i.i.d. [vlpnet's choice]
     return PoseProblem(model, lit[None], sigma, _ROOM, height_m=float(x[2])), x, u
 
 
@@ -113,7 +118,7 @@ def _fim_check(model) -> tuple[float, int, float]:
 
 
 def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
-    """The claims of seed 002 with vlpnet's numbers; figures into ``out_dir/figures``."""
+    """The claims of Zhou 2018 with vlpnet's numbers; figures into ``out_dir/figures``."""
     size = _SIZES[bool(quick)]
     figures = figures_dir(out_dir)  # where the report looks (coordinator.studies.reproduce.papers contract)
     rng = np.random.default_rng(2018)
@@ -128,18 +133,18 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
           "7.878e-5 (m^2)", f"{psi:.4e}", abs(psi / 7.878e-5 - 1) < 1e-3)
     err, rank, null = _fim_check(model)
     claim("Prop. 1, eqs. 36-44", "the analytic FIM equals J^T W J of the model; it has rank 5 (null vector [0; u])",
-          "spec R2: rel. error < 1e-6, rank 5", f"rel. error {err:.1e}, rank {rank}, |null . u| = {null:.6f}",
+          "rel. error < 1e-6, rank 5", f"rel. error {err:.1e}, rank {rank}, |null . u| = {null:.6f}",
           err < 1e-6 and rank == 5 and null > 1 - 1e-6)
     setup = pose_setup(load_scenario(SCENARIO))
     b20 = pointing_crb(model, setup.r_true, setup.R_true[:, 2], setup.problem.sigma_w, setup.problem.observed)
     claim("Sec. V (spec R4)", "CRB at UE (4.5, 4.5, 1), u = e_z, 20 dB, 81 LEDs (i.i.d. noise, sigma^2 = mean h^2/gamma)",
-          "spec: 0.144 m / 0.113", f"{b20.position_m:.3f} m / {b20.orientation:.3f}",
+          "reference prototype: 0.144 m / 0.113", f"{b20.position_m:.3f} m / {b20.orientation:.3f}",
           abs(b20.position_m / 0.144 - 1) < 0.02 and abs(b20.orientation / 0.113 - 1) < 0.02)
     far = replace(model, led_position=setup.r_true + 2.0 * (model.led_position - setup.r_true))
     b_far = pointing_crb(far, setup.r_true, setup.R_true[:, 2], setup.problem.sigma_w, setup.problem.observed)
     sx, su = (b_far.position_m / b20.position_m) ** 2, (b_far.orientation / b20.orientation) ** 2
     claim("Thms. 3-4", "position information falls as rho^-6 and orientation information as rho^-4",
-          "tr B_x x 64, tr B_u x 16 for distances x 2 (spec R3)", f"x {sx:.3f} and x {su:.3f}",
+          "tr B_x x 64, tr B_u x 16 for distances x 2", f"x {sx:.3f} and x {su:.3f}",
           abs(sx - 64) < 1e-6 and abs(su - 16) < 1e-6)
 
     estimators = {"PASS": Pass(), "PSO": ParticleSwarm(), "SA": SimulatedAnnealing(), "NRP": NewtonRaphson(),
@@ -152,10 +157,11 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
           "about 0.1 m / 0.07", f"mean {pass_pos:.3f} m / {pass_ori:.3f}, median {stats['PASS'][1]:.3f} m / "
           f"{stats['PASS'][3]:.3f} ({n} random poses; CRB median {np.median(crb_p):.3f} m / {np.median(crb_o):.3f})",
           pass_pos < 0.15 and pass_ori < 0.1,
-          "" if pass_pos < 0.15 else "the paper leaves H_k, L1, L2 unspecified; with the spec's defaults PASS has "
-                                     "occasional gross failures that inflate the mean (spec §7 saw 0.31 m)")
+          "" if pass_pos < 0.15 else "the paper leaves H_k, L1, L2 unspecified; with vlpnet's defaults PASS has "
+                                     "occasional gross failures that inflate the mean (the reference "
+                                     "prototype saw 0.31 m)")
     ranking = all(stats["PASS"][0] < stats[k][0] for k in ("PSO", "SA", "NRP", "Tri"))
-    claim("Figs. 4, 6-7 (spec R6)", "at an equal budget (200 likelihood evaluations per iteration, K = 50) PASS has "
+    claim("Figs. 4, 6-7", "at an equal budget (200 likelihood evaluations per iteration, K = 50) PASS has "
           "a lower error than PSO and SA; NRP and trilateration are worse", "PASS lowest",
           "mean position error " + ", ".join(f"{k} {v[0]:.3f} m" for k, v in stats.items())
           + "; orientation " + ", ".join(f"{k} {stats[k][2]:.3f}" for k in ("PASS", "PSO", "SA")), ranking)
@@ -169,7 +175,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
               for k, v in res.items() if k in ("PASS", "PSO", "SA")}  # fixed K = 50: curves align
     write_convergence_figure(curves, (float(np.sqrt(np.mean(crb_p**2))), float(np.degrees(np.sqrt(np.mean(crb_o**2))))),
                              figures / "zhou2018_fig4_convergence.png",
-                             title=f"seed 002 Figs. 4-5: RMSE vs iteration, 20 dB, {n} random poses")
+                             title=f"Zhou 2018, Figs. 4-5: RMSE vs iteration, 20 dB, {n} random poses")
 
     snrs = size["snr"]
     sweep = [_run({"PASS": Pass()}, model, rng, s, size["snr_trials"])[0]["PASS"] for s in snrs]
@@ -179,10 +185,10 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     claim("Fig. 8", "the LOS positioning error of PASS falls as the SNR grows", "falls monotonically",
           f"median position error {listed}", falls)
     per_20db = float((medians[0] / medians[-1]) ** (20.0 / (snrs[-1] - snrs[0])))
-    claim("Fig. 8 (spec R7)", "the LOS error falls about 10x per 20 dB and reaches 0.002 m at 60 dB",
+    claim("Fig. 8", "the LOS error falls about 10x per 20 dB and reaches 0.002 m at 60 dB",
           "x10 per 20 dB; 0.002 m at 60 dB", f"x{per_20db:.1f} per 20 dB on average ({listed})",
           per_20db > 5 and (snrs[-1] < 60 or medians[-1] < 0.005),
-          "" if per_20db > 5 else "with the spec's defaults (L1(k) = 0.9/sqrt(k) m, H_k by rank, K = 50) the "
+          "" if per_20db > 5 else "with vlpnet's defaults (L1(k) = 0.9/sqrt(k) m, H_k by rank, K = 50) the "
                                   "search resolution, not the noise, limits PASS at high SNR")
     _snr_figure(snrs, sweep, figures / "zhou2018_fig8_snr.png")
     return found
@@ -200,7 +206,7 @@ def _snr_figure(snrs, sweep, path: Path) -> None:
     ax.set_xlabel("SNR (dB)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
-    ax.set_title("seed 002 Fig. 8: error vs SNR (LOS)")
+    ax.set_title("Zhou 2018, Fig. 8: error vs SNR (LOS)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
