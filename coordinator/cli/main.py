@@ -16,7 +16,7 @@ from rich.text import Text
 from coordinator.errors import BadInput
 from coordinator.run.interrupts import terminate_as_interrupt
 from coordinator.cli.commands import bench, bound, converge, generate, locate, node, play, reproduce, run, sweep
-from coordinator.scenario.model import ScenarioError
+from coordinator.scenario.errors import ScenarioError
 
 __all__ = ["main", "build_parser"]
 

@@ -21,7 +21,8 @@ from anchors.estimators.registry import make_pose_estimator
 from channel.pose.receiver import rotation_errors
 from channel.pose.bounds import PoseBound, pointing_crb, pose_crb
 from coordinator.scenario.pose_problem import PoseSetup, draw_pose_measurements, pose_setup
-from coordinator.scenario.model import Scenario, ScenarioError
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import Scenario
 from channel.streams import LOCATE_ESTIMATOR, stream
 
 __all__ = ["LocatePoint", "LocateOutcome", "run_locate", "pose_bound", "pose_errors", "estimator_rng", "status_counts",

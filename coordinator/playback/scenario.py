@@ -1,4 +1,4 @@
-"""Vehicular playback scenarios (issue 6): the TOML format of ``scenarios/highway*.toml``.
+"""Vehicular playback scenarios: the TOML format of ``scenarios/highway*.toml``.
 
 A playback scenario describes a road, not a room: vehicle types (box, lamps, PDs), street lights
 and traffic lights as anchors, connectivity rules, the tracking parameters and where the
@@ -18,9 +18,10 @@ trajectories come from (a built-in generator or a SUMO FCD trace). Sections:
                         rate_hz, duration_s, fcd (path, relative to the scenario file), and one
                         sub-table of parameters per generator
 
-Validation uses the same rules and one-line errors as ``coordinator.scenario.model`` ("<file>:
-<field>: <problem>", exit code 2): unknown keys, wrong types, non-finite numbers, out-of-range
-values, duplicate ids, a default type that is not defined, a missing FCD file.
+Loading and validation are those of the room scenarios (``coordinator.scenario.loading``), with
+the same one-line errors ("<file>: <field>: <problem>", exit code 2): unknown keys, wrong types,
+non-finite numbers, out-of-range values, duplicate ids, a default type that is not defined, a
+missing FCD file.
 """
 
 from __future__ import annotations
@@ -28,26 +29,20 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, ValidationError
+from pydantic import Field
 
 from channel.vehicular.ambient import outdoor_noise
 from channel.noise import GaussianNoise, NoiseModel, ShotThermalNoise
 from channel.vehicular.road import Anchors, join_anchors, street_lights
 from channel.vehicular.vehicles import Fleet, VehicleType, standard_vehicle
 from coordinator.playback.fcd import FcdError, read_fcd
-from coordinator.scenario.model import (
-    DEFAULT_SIGMA_W,
-    GaussianNoiseSpec,
-    ScenarioError,
-    ShotThermalNoiseSpec,
-    _from_validation_error,
-    _Model,
-)
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.loading import load_toml, validated
+from coordinator.scenario.schema import DEFAULT_SIGMA_W, GaussianNoiseSpec, ShotThermalNoiseSpec, StrictModel
 from coordinator.playback.trajectories import Trajectories, highway, intersection, platoon
 from channel.streams import TRAJECTORIES, stream
 
@@ -60,7 +55,7 @@ _Fov = Annotated[float, Field(gt=0, le=90)]
 _Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
-class PlaybackSection(_Model):
+class PlaybackSection(StrictModel):
     """[scenario]: name and the root seed of every random stream."""
 
     name: str
@@ -75,7 +70,7 @@ class OutdoorNoiseSpec(ShotThermalNoiseSpec):
     ambient_irradiance_w_m2: _NonNeg = 0.0
 
 
-class TrackingSpec(_Model):
+class TrackingSpec(StrictModel):
     """[tracking]: the per-epoch algorithm and budget, Armijo parameters and the vehicles' odometry noise."""
 
     cooperative: bool = True
@@ -92,7 +87,7 @@ class TrackingSpec(_Model):
     outage_epochs: Annotated[int, Field(ge=1)] = 20  # report runs of this many epochs without a fix
 
 
-class LinksSpec(_Model):
+class LinksSpec(StrictModel):
     """[links]: connectivity rules recomputed every epoch."""
 
     range_m: _Positive = 40.0
@@ -100,7 +95,7 @@ class LinksSpec(_Model):
     min_snr: _NonNeg = 50.0  # detection threshold: links with noiseless alpha / sigma below it are not heard
 
 
-class VehicleTypeSpec(_Model):
+class VehicleTypeSpec(StrictModel):
     """[[vehicle_types]]: a box with headlights, taillights and front/rear/roof PDs."""
 
     id: _Id
@@ -119,7 +114,7 @@ class VehicleTypeSpec(_Model):
     roof_pd_fov_deg: _Fov = 70.0
 
 
-class StreetLightsSpec(_Model):
+class StreetLightsSpec(StrictModel):
     """[street_lights]: rows of lights along the road (world x), both sides by default."""
 
     length_m: _NonNeg = 1000.0
@@ -136,7 +131,7 @@ class StreetLightsSpec(_Model):
     sides: Literal["both", "left", "right"] = "both"
 
 
-class TrafficLightSpec(_Model):
+class TrafficLightSpec(StrictModel):
     """[[traffic_lights]]: one fixed LED (world position, normal)."""
 
     id: _Id
@@ -147,7 +142,7 @@ class TrafficLightSpec(_Model):
     fov_deg: _Fov = 60.0
 
 
-class HighwaySpec(_Model):
+class HighwaySpec(StrictModel):
     vehicles: Annotated[int, Field(ge=1)] = 50
     lanes: Annotated[int, Field(ge=1)] = 3
     lane_width_m: _Positive = 3.5
@@ -160,7 +155,7 @@ class HighwaySpec(_Model):
     min_gap_m: _Positive = 10.0
 
 
-class PlatoonSpec(_Model):
+class PlatoonSpec(StrictModel):
     vehicles: Annotated[int, Field(ge=1)] = 8
     gap_m: _Positive = 10.0
     speed_mps: _Positive = 20.0
@@ -168,7 +163,7 @@ class PlatoonSpec(_Model):
     speed_period_s: _Positive = 20.0
 
 
-class IntersectionSpec(_Model):
+class IntersectionSpec(StrictModel):
     vehicles_per_approach: Annotated[int, Field(ge=1)] = 8
     speed_mps: _Positive = 12.0
     arm_m: _Positive = 80.0
@@ -176,7 +171,7 @@ class IntersectionSpec(_Model):
     headway_s: _Positive = 3.0
 
 
-class TrajectoriesSpec(_Model):
+class TrajectoriesSpec(StrictModel):
     """[trajectories]: the source of the vehicle motion and the epoch rate of the generators."""
 
     generator: Literal["highway", "platoon", "intersection", "fcd"] = "highway"
@@ -189,7 +184,7 @@ class TrajectoriesSpec(_Model):
     intersection: IntersectionSpec = IntersectionSpec()
 
 
-class PlaybackSpec(_Model):
+class PlaybackSpec(StrictModel):
     scenario: PlaybackSection
     noise: Annotated[GaussianNoiseSpec | ShotThermalNoiseSpec | OutdoorNoiseSpec, Field(discriminator="model")] = (
         GaussianNoiseSpec(sigma_w=DEFAULT_SIGMA_W))
@@ -310,24 +305,11 @@ def _check(spec: PlaybackSpec, source: str) -> None:
 
 def playback_scenario_from_dict(data: dict[str, Any], source: str = "<dict>") -> PlaybackScenario:
     """Validate parsed TOML data into a ``PlaybackScenario``."""
-    try:
-        spec = PlaybackSpec.model_validate(data)
-    except ValidationError as exc:
-        raise _from_validation_error(exc, source) from None
+    spec = validated(PlaybackSpec, data, source)
     _check(spec, source)
     return PlaybackScenario(spec=spec, source=source)
 
 
 def load_playback_scenario(path: str | os.PathLike[str]) -> PlaybackScenario:
     """Read and validate a playback TOML file; every failure is a ``ScenarioError``."""
-    source = os.fspath(path)
-    try:
-        with open(source, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise ScenarioError(source, "<file>", "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(source, "<file>", f"cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(source, "<file>", f"TOML syntax error: {exc}") from None
-    return playback_scenario_from_dict(data, source=source)
+    return load_toml(path, playback_scenario_from_dict)

@@ -8,7 +8,8 @@ import numpy as np
 from anchors.estimators.registry import make_pose_estimator
 from anchors.initialisation import POSE_INITIALISERS, pose_start
 from coordinator.scenario.pose_problem import pose_setup, scatter_links
-from coordinator.scenario.model import Scenario, ScenarioError
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import Scenario
 from channel.streams import POSE_STARTS, stream
 
 __all__ = ["pose_initial"]

@@ -3,7 +3,7 @@
 Every unit carries an upward PD that hears its ``anchors_heard`` nearest ceiling LEDs, a downward
 PD that hears the LED of each of its ``k`` nearest units, and one upward LED, so unit j's
 cooperative links run from unit i's LED (below) to unit j's downward PD (above) and face both ways.
-The result is a plain dict in the scenario format (``coordinator.scenario.model``), written as TOML by
+The result is a plain dict in the scenario format (``coordinator.scenario.schema``), written as TOML by
 ``to_toml``.
 """
 

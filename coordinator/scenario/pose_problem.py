@@ -1,4 +1,4 @@
-"""A scenario unit as a single-receiver pose problem (seeds 001/002), and its measurements.
+"""A scenario unit as a single-receiver pose problem (Shen, Li, Steendam 2020; Zhou et al. 2018), and its measurements.
 
 The problem holds the unit's hardware in its body frame (world frame for a unit without an
 orientation, whose rotation is then I) and the anchors. Measurements use the link streams of
@@ -15,7 +15,8 @@ import numpy as np
 from anchors.estimators.base import PoseProblem
 from channel.noise import NoiseModel, link_streams
 from channel.pose.receiver import PoseModel, pose_gains
-from coordinator.scenario.model import Scenario, ScenarioError
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import Scenario
 
 __all__ = ["PoseSetup", "locate_unit", "pose_setup", "draw_pose_measurements", "scatter_links"]
 

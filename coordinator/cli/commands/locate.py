@@ -13,7 +13,7 @@ from rich.table import Table
 
 from coordinator.errors import BadInput
 from coordinator.cli.args import add_scenario_args, fmt, progress_bar, scenario_from_args
-from coordinator.scenario.model import POSE_ESTIMATOR_NAMES
+from coordinator.scenario.schema import POSE_ESTIMATOR_NAMES
 
 __all__ = ["register", "parse_snr_list"]
 

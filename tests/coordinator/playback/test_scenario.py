@@ -5,7 +5,7 @@ import pytest
 
 from channel.noise import GaussianNoise, ShotThermalNoise
 from coordinator.playback.scenario import load_playback_scenario, playback_scenario_from_dict
-from coordinator.scenario.model import ScenarioError
+from coordinator.scenario.errors import ScenarioError
 
 MINIMAL = {"scenario": {"name": "t"}, "vehicle_types": [{"id": "car"}]}
 

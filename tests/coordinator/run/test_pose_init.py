@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from coordinator.run.runner import RunSpec, run_local
-from coordinator.scenario.model import ScenarioError, load_scenario
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import load_scenario
 
 
 def test_pass_start_lands_near_the_truth(repo_root):

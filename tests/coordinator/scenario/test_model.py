@@ -7,7 +7,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from channel.fisher import crlb_per_unit
-from coordinator.scenario.model import AlgorithmSpec, ScenarioError, load_scenario, scenario_from_dict
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import load_scenario, scenario_from_dict
+from coordinator.scenario.schema import AlgorithmSpec
 
 # A small valid scenario; each bad case below changes one piece of it.
 BASE = """\

@@ -6,7 +6,9 @@ from numpy.testing import assert_allclose
 
 from channel.noise import MismatchNoise, OutlierNoise, ShotThermalNoise
 from coordinator.cli.main import main
-from coordinator.scenario.model import ScenarioError, load_scenario, noise_model_fields
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import load_scenario
+from coordinator.scenario.schema import noise_model_fields
 
 
 @pytest.fixture

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from coordinator.scenario.model import ScenarioError, scenario_from_dict
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import scenario_from_dict
 
 
 @pytest.fixture

@@ -9,7 +9,8 @@ import pytest
 
 from agents.convergence import Convergence
 from coordinator.studies.converge.study import ConvergeSpec, noise_variant, run_study
-from coordinator.scenario.model import ScenarioError, load_scenario
+from coordinator.scenario.errors import ScenarioError
+from coordinator.scenario.model import load_scenario
 
 
 @pytest.fixture
