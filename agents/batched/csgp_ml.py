@@ -1,11 +1,11 @@
 """csgp-ml: CSGP (Alg. 5) followed by the guarded local ML refinement of every unit.
 
-Stage 1 is CSGP on the batched engine (robust at low SNR, spec §7; the caller runs it). Stage 2 starts each
+Stage 1 is CSGP on the batched engine (robust at low SNR; the caller runs it). Stage 2 starts each
 unit at its CSGP estimate and refines it from its own links and the neighbours' broadcasts
 (agents/batched/refinement.py), keeping the CSGP estimate wherever the guard refuses the refinement.
 Both stages are distributed: a unit only ever reads its own measurements and what its
-neighbours broadcast. The result record concatenates the two stages' iterations, residuals
-(eq. 5.103) and history.
+neighbours broadcast. Both stages return the ``EstimateResult`` every estimator returns; the
+csgp-ml record concatenates their iterations, residuals (Keskin 2018, eq. 5.103) and history.
 """
 
 from __future__ import annotations
@@ -53,14 +53,15 @@ def refine_csgp(
     )
     history = first.history
     if history is not None and len(second.history) > 1:
-        history = np.concatenate([history, np.stack(second.history[1:])])
+        history = np.concatenate([history, second.history[1:]])
     residuals = None if first.residuals is None else np.concatenate([first.residuals, second.residuals])
     return EstimateResult(
         x=second.x,
-        iterations=first.iterations + second.rounds,
+        iterations=first.iterations + second.iterations,
         status=status,
         projections=first.projections,
         residuals=residuals,
         history=history,
-        extras={**first.extras, "csgp_x": first.x, "accepted": second.accepted, "refine_rounds": second.rounds},
+        extras={**first.extras, "csgp_x": first.x, "accepted": second.extras["accepted"],
+                "refine_rounds": second.iterations},
     )

@@ -1,37 +1,26 @@
 """The batched driver of the csgp-ml refinement: rounds of ``refine_step`` over all units.
 
-Schedules as in the engine (spec §4.5): ``sequential`` updates the units in index order, each
+Schedules as in the engine (agents/batched/engine.py): ``sequential`` updates the units in index order, each
 with the latest estimates and covariances of the others (Gauss-Seidel, what the gossip agents
 do); ``synchronous`` updates every unit from the previous round's broadcasts (Jacobi). A trial
-stops when sum_j ||x_j^(r+1) - x_j^(r)||^2 < delta or after max_rounds; finished trials leave
-the batch, so the result equals a loop over single trials. Batched over trials with numpy.
+stops by the delta rule of agents/stopping.py, sum_j ||x_j^(r+1) - x_j^(r)||^2 < delta, or after
+max_rounds; finished trials leave the batch, so the result equals a loop over single trials.
+Batched over trials with numpy. The result is the ``EstimateResult`` every estimator returns.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from agents.algorithms.refine import RefineOptions, local_covariance, refine_step
 from agents.sets import with_heights
+from agents.stopping import delta_reached, squared_step
 from agents.unit_links import UnitLinks, link_values
+from anchors.estimators.base import EstimateResult, Status
 
-__all__ = ["Refinement", "run_refinement", "initial_covariances"]
-
-
-@dataclass(frozen=True, eq=False)
-class Refinement:
-    """What the refinement hands back, per trial (and unit)."""
-
-    x: np.ndarray  # (trials, units, dim) m
-    cov: np.ndarray  # (trials, units, dim, dim) m^2, each unit's F_j^-1 at its estimate
-    accepted: np.ndarray  # (trials, units) bool, the guard's verdict in the last round
-    rounds: np.ndarray  # (trials,) int
-    converged: np.ndarray  # (trials,) bool, stopped by the delta rule
-    residuals: np.ndarray  # (rounds_max,) eq. 5.103 average residual per round
-    history: list[np.ndarray] | None  # per round, (trials, units, dim), if recorded
+__all__ = ["run_refinement", "initial_covariances"]
 
 
 def _positions(links: UnitLinks, z: np.ndarray) -> np.ndarray:
@@ -73,10 +62,16 @@ def run_refinement(
     *,
     record_history: bool = False,
     progress: Callable[[int, int], None] | None = None,
-) -> Refinement:
+) -> EstimateResult:
     """Refine the anchors mu (trials, units, dim) (the CSGP estimates) until every trial stops.
 
     room : (dim,) m box. progress(round, trials_still_running) after each round.
+
+    Returns x (trials, units, dim) m; iterations = rounds run (trials,); status DELTA_REACHED or
+    MAX_ITERATIONS; residuals (rounds_max,) the average residual per round (Keskin 2018, eq.
+    5.103); history (rounds_max + 1, trials, units, dim) if recorded. extras: ``cov`` (trials,
+    units, dim, dim) m^2, each unit's F_j^-1 at its estimate; ``accepted`` (trials, units) bool,
+    the guard's verdict in the last round.
     """
     if opts.schedule not in ("sequential", "synchronous"):
         raise ValueError(f"schedule must be 'sequential' or 'synchronous', got {opts.schedule!r}")
@@ -87,7 +82,7 @@ def run_refinement(
     cov = initial_covariances(links, z, opts)
     accepted = np.zeros((trials, n_units), bool)
     rounds = np.zeros(trials, np.int64)
-    converged = np.zeros(trials, bool)
+    status = np.full(trials, Status.MAX_ITERATIONS, np.int64)
     residuals = np.zeros(opts.max_rounds)
     history = [z.copy()] if record_history else None
     running = np.arange(trials)
@@ -96,16 +91,23 @@ def run_refinement(
             break
         sub = links if running.size == trials else links.take_trials(running)
         z_new, cov_new, acc = _round(sub, z[running], mu[running], cov[running], room, opts, explore=n == 0)
-        moved = np.sum((z_new - z[running]) ** 2, axis=(1, 2))
+        moved = squared_step(z_new, z[running])
         residuals[n] = np.sum(np.sqrt(moved)) / (trials * n_units)  # eq. 5.103
         z[running], cov[running], accepted[running] = z_new, cov_new, acc
         rounds[running] += 1
-        stop = moved < opts.delta
-        converged[running[stop]] = True
+        stop = delta_reached(moved, opts.delta)
+        status[running[stop]] = Status.DELTA_REACHED
         running = running[~stop]
         if history is not None:
             history.append(z.copy())
         if progress is not None:
             progress(n + 1, running.size)
-    return Refinement(x=z, cov=cov, accepted=accepted, rounds=rounds, converged=converged,
-                      residuals=residuals[: int(rounds.max(initial=0))], history=history)
+    n_rounds = int(rounds.max(initial=0))
+    return EstimateResult(
+        x=z,
+        iterations=rounds,
+        status=status,
+        residuals=residuals[:n_rounds],
+        history=None if history is None else np.stack(history),
+        extras={"cov": cov, "accepted": accepted},
+    )

@@ -35,7 +35,7 @@ def test_per_unit_step_matches_the_batched_driver_sequential(at_power, uncertain
                                 room=ROOM, opts=opts, explore=n == 0)
                 z[t, j], cov[t, j] = r.x[0, 0], r.cov[0, 0]
     assert_allclose(batched.x, z, rtol=0, atol=1e-12)
-    assert_allclose(batched.cov, cov, rtol=1e-9, atol=0)
+    assert_allclose(batched.extras["cov"], cov, rtol=1e-9, atol=0)
 
 
 def test_per_unit_step_matches_the_batched_driver_synchronous(at_power):
@@ -57,7 +57,7 @@ def test_finished_trials_leave_the_batch_unchanged(at_power):
     for t in (0, 5):
         alone = run_refinement(links.take_trials(np.array([t])), mu[[t]], ROOM, opts)
         assert_allclose(alone.x[0], batched.x[t], rtol=0, atol=1e-12)
-        assert alone.rounds[0] == batched.rounds[t]
+        assert alone.iterations[0] == batched.iterations[t]
 
 
 def test_run_refinement_rejects_an_unknown_schedule(at_power):
