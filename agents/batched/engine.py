@@ -1,17 +1,18 @@
 """The in-process engine: runs CCGP or CSGP over a batch of Monte Carlo trials.
 
-Schedules (spec §4.5):
-- ``sequential`` (the thesis' Gauss-Seidel order, Algs. 4-5 as written): units update in index
+Schedules:
+- ``sequential`` (the Gauss-Seidel order of Keskin 2018, Algs. 4-5 as written): units update in index
   order within iteration n, each with the latest estimates, so unit j sees x_i^(n+1) for i < j
   and x_i^(n) for i > j (n^ of eqs. 5.49-5.51).
 - ``synchronous`` (Jacobi): every unit updates from the iteration-n estimates of all units.
 
-Stopping rule: a trial stops when sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta, or at n_max
-[choice, spec §4.4: delta = 1e-10 m^2, n_max = 1000]. Finished trials leave the batch, so the
-batch result equals a loop over single trials. The residual of eq. 5.103 is
+Stopping rule (agents/stopping.py): a trial stops when sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta,
+or at n_max [choice: delta = 1e-10 m^2, n_max = 1000]. Finished trials leave the batch, so the
+batch result equals a loop over single trials. The residual of Keskin 2018, eq. 5.103 is
 rho_n = (1 / (M N_V)) sum_m ||x^(n,m) - x^(n-1,m)||, with finished trials contributing 0.
 
-Kernels: ``fused`` advances all running trials in one compiled pass (agents.batched.kernel); ``steps``
+Kernels: ``fused`` advances all running trials in one compiled pass (agents.batched.kernel, its
+arguments packed into one ``FusedArgs`` record by ``_fused_args``); ``steps``
 calls the step functions of agents/algorithms, the reference the fused kernel is tested against
 (tests/agents/batched/test_kernel.py) and the code the distributed agents run. ``auto`` (default) takes
 the fused kernel for batches of at least FUSED_MIN_TRIALS trials and the step functions below:
@@ -27,8 +28,9 @@ from typing import Callable, Literal
 import numpy as np
 
 from agents.algorithms.steps import STEPS, initial_step_sizes
-from anchors.estimators.base import EstimateResult, Status
 from agents.sets import LambertianSets
+from agents.stopping import delta_reached, squared_step
+from anchors.estimators.base import EstimateResult, Status
 
 __all__ = ["EngineOptions", "run_engine"]
 
@@ -36,7 +38,7 @@ FUSED_MIN_TRIALS = 64
 
 @dataclass(frozen=True)
 class EngineOptions:
-    """Parameters of Algs. 3-5 and the stopping rule [thesis: lambda0 = 1, xi = 0.5, beta = 1e-3]."""
+    """Parameters of Algs. 3-5 and the stopping rule [Keskin 2018: lambda0 = 1, xi = 0.5, beta = 1e-3]."""
 
     algorithm: Literal["csgp", "ccgp"] = "csgp"
     schedule: Literal["sequential", "synchronous"] = "sequential"
@@ -76,7 +78,7 @@ def _advance_steps(sets, z, lam, running, iterations, projections, opts):
     sub = sets if running.size == z.shape[0] else sets.take_trials(running)
     z_run, lam_run, proj = _iterate(sub, z[running], lam[running], opts)
     finite = np.all(np.isfinite(z_run), axis=(1, 2))
-    delta_sq = np.where(finite, np.sum((z_run - z[running]) ** 2, axis=(1, 2)), 0.0)
+    delta_sq = np.where(finite, squared_step(z_run, z[running]), 0.0)
     z[running] = np.where(finite[:, None, None], z_run, z[running])
     lam[running] = np.where(finite.reshape((-1,) + (1,) * (lam.ndim - 1)), lam_run, lam[running])
     iterations[running] += 1
@@ -84,20 +86,30 @@ def _advance_steps(sets, z, lam, running, iterations, projections, opts):
     return delta_sq, finite
 
 
-def _advance_fused(sets, z, lam, running, iterations, projections, opts):
-    """As ``_advance_steps``, in one compiled pass over the running trials (agents.batched.kernel)."""
-    from agents.batched.kernel import fused_iteration  # numba loads only when the fused kernel runs
+def _fused_args(sets, z, lam, running, iterations, projections, opts):
+    """The one record the compiled kernel takes (agents.batched.kernel.FusedArgs), with fresh
+    delta_sq and finite outputs for the running trials."""
+    from agents.batched.kernel import SETS_FIELDS, FusedArgs  # numba loads only when the fused kernel runs
 
     trials, n_units = z.shape[:2]
-    heights = np.zeros(n_units) if sets.heights is None else sets.heights
-    delta_sq, finite = np.empty(running.size), np.empty(running.size, bool)
-    fused_iteration(
-        z, lam.reshape(trials, n_units, -1), running, iterations, projections, delta_sq, finite,
-        sets.valid, sets.coop, sets.src_unit, sets.src_point, sets.n_r, sets.k, sets.c0, heights,
-        sets.hs_a, sets.hs_b, sets.eps, opts.algorithm == "ccgp", opts.schedule == "sequential",
-        opts.beta, opts.xi,
+    fields = {name: getattr(sets, name) for name in SETS_FIELDS}
+    if sets.heights is None:
+        fields["heights"] = np.zeros(n_units)
+    return FusedArgs(
+        z=z, lam=lam.reshape(trials, n_units, -1), running=running, iterations=iterations,
+        projections=projections, delta_sq=np.empty(running.size), finite=np.empty(running.size, bool),
+        **fields, ccgp=opts.algorithm == "ccgp", sequential=opts.schedule == "sequential", beta=opts.beta,
+        xi=opts.xi,
     )
-    return delta_sq, finite
+
+
+def _advance_fused(sets, z, lam, running, iterations, projections, opts):
+    """As ``_advance_steps``, in one compiled pass over the running trials (agents.batched.kernel)."""
+    from agents.batched.kernel import fused_iteration
+
+    args = _fused_args(sets, z, lam, running, iterations, projections, opts)
+    fused_iteration(args)
+    return args.delta_sq, args.finite
 
 
 def run_engine(
@@ -140,7 +152,7 @@ def run_engine(
                 step_norms[running, n] = np.sqrt(delta_sq)
             if history is not None:
                 history.append(z.copy())
-            stop = delta_sq < opts.delta
+            stop = delta_reached(delta_sq, opts.delta)
             status[running[~finite]] = Status.NON_FINITE
             status[running[stop & finite]] = Status.DELTA_REACHED
             running = running[~stop & finite]

@@ -13,29 +13,73 @@ boolean masks), so at 10^4 trials it is bound by temporaries, not arithmetic.
 
 Formulas, per function f of unit j at the point p = [x, h_j] (2-D) or p = x (3-D):
     g = c0 - (y - p).n_R / (||p - y||^k + eps)                              (eqs. 5.36 / 5.39)
-    grad g = n_R / D + k u r^(k-2) (p - y) / D^2                            (spec §3.3, eq. 5.96)
+    grad g = n_R / D + k u r^(k-2) (p - y) / D^2                            (eq. 5.96)
     G_f^lambda(x) = x - lambda f+ grad f / ||grad f||^2                     (eq. 5.40)
     halfspace projection P_H(z) = z - max(0, a.z - b) a / ||a||^2           (eq. 5.44)
 
 [choice] Alg. 2 sweeps stop per unit when that unit moved less than the tolerance; the batched
 ``project_halfspaces`` stops when every row of the batch has. The two agree whenever at most one
 halfspace is violated (always, in the thesis network).
+
+Equations are those of Keskin 2018, ch. 5. The kernel's arguments travel in two records, a
+``FusedArgs`` (the iterates, counters, outputs, sets and options; built in one place,
+agents.batched.engine._fused_args) and a ``Scratch`` of preallocated buffers: numba compiles
+NamedTuples in nopython mode, and their fields are read without reference counting.
 """
 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from agents.algorithms.armijo import MAX_BACKTRACKS
 
-__all__ = ["fused_iteration", "project_unit", "HALFSPACE_TOL", "HALFSPACE_SWEEPS", "OMEGA_TOL_M"]
+__all__ = ["FusedArgs", "SETS_FIELDS", "fused_iteration", "project_unit", "HALFSPACE_TOL", "HALFSPACE_SWEEPS",
+           "OMEGA_TOL_M"]
 
 HALFSPACE_TOL = 1e-12  # as agents.projector.project_halfspaces (squared movement per sweep)
 HALFSPACE_SWEEPS = 100  # idem, the sweep cap
 OMEGA_TOL_M = 1e-12  # as agents.sets: Omega_f membership tolerance (m)
+
+SETS_FIELDS = ("valid", "coop", "src_unit", "src_point", "n_r", "k", "c0", "heights", "hs_a", "hs_b", "eps")
+
+FusedArgs = namedtuple("FusedArgs", ("z", "lam", "running", "iterations", "projections", "delta_sq", "finite",
+                                     *SETS_FIELDS, "ccgp", "sequential", "beta", "xi"))
+FusedArgs.__doc__ = """Everything one engine iteration reads and writes (trials T, units U, dim D).
+
+z : (T, U, D) m and lam : (T, U, groups) step sizes (groups: 1 for CSGP, 2 = [nc, c] for CCGP),
+updated where the new iterate is finite; iterations, projections : (T,) counters, incremented.
+running : (R,) trial indices. delta_sq, finite : (R,) outputs, the squared step sum_j
+||x_j^(n+1) - x_j^(n)||^2 of agents/stopping.py (0 if not finite) and whether the new iterate is
+finite. SETS_FIELDS : those fields of agents.sets.LambertianSets (heights: zeros in 3-D runs).
+ccgp: Alg. 4, else Alg. 5; sequential: Gauss-Seidel order, else synchronous; beta, xi: the
+Armijo parameters of Alg. 3.
+"""
+
+
+class Scratch(NamedTuple):
+    """The buffers of one trial's update, allocated once per ``fused_iteration`` call."""
+
+    z_new: np.ndarray  # (U, D)
+    lam_new: np.ndarray  # (U, groups)
+    pos: np.ndarray  # (U, 3), the positions [z, known height] the units broadcast
+    x: np.ndarray  # (D,)
+    y: np.ndarray  # (F, 3), the LED locations of the updating unit
+    g: np.ndarray  # (F,)
+    grad: np.ndarray  # (F, D)
+    direction: np.ndarray  # (F, D)
+    in_omega: np.ndarray  # (F,) bool
+    active: np.ndarray  # (F,) bool
+    chosen: np.ndarray  # (F,) bool
+    lam_row: np.ndarray  # (groups,)
+    lam_out: np.ndarray  # (groups,)
+    x_out: np.ndarray  # (D,)
+    c0_row: np.ndarray  # (F,)
+
 
 # The helpers are inlined into one compiled loop and run without numba's reference counting:
 # counting every array argument of every inlined call cost 60% of the time (perf, see the speed
@@ -117,7 +161,7 @@ def _view(x, h, y, n_r, k, c0, valid, j, eps, g, grad, in_omega):
         g[f] = gf
         in_omega[f] = u >= -OMEGA_TOL_M
         w = rk / (r * r) if r > 0.0 else 0.0
-        coef = k[j, f] * u * w / (denom * denom)  # spec §3.3
+        coef = k[j, f] * u * w / (denom * denom)  # eq. 5.96
         grad[f, 0] = n_r[j, f, 0] / denom + coef * d0
         grad[f, 1] = n_r[j, f, 1] / denom + coef * d1
         if dim == 3:
@@ -195,12 +239,17 @@ def _sum_step(direction, scale, x, out):
 
 
 @_inner
-def _update_unit(j, pos, lam_row, x_out, lam_out, valid, coop, src_unit, src_point, n_r, k, c0, h, eps,
-                 ccgp, beta, xi, x, y, g, grad, in_omega, active, direction, chosen):
-    """One CSGP (Alg. 5) or CCGP (Alg. 4) update of unit j from x (after Alg. 2, eqs. 5.47 / 5.55).
+def _update_unit(j, h, a, s):
+    """One CSGP (Alg. 5) or CCGP (Alg. 4) update of unit j at height h from s.x (after Alg. 2,
+    eqs. 5.47 / 5.55), with the sets and options of a (FusedArgs) and c0 = s.c0_row.
 
-    Writes x^(n+1) to x_out and the step sizes to lam_out; returns the projector evaluations.
+    Writes x^(n+1) to s.x_out and the step sizes to s.lam_out; returns the projector evaluations.
     """
+    valid, coop, src_unit, src_point, n_r, k = a.valid, a.coop, a.src_unit, a.src_point, a.n_r, a.k
+    eps, ccgp, beta, xi = a.eps, a.ccgp, a.beta, a.xi
+    pos, lam_row, x_out, lam_out, c0 = s.pos, s.lam_row, s.x_out, s.lam_out, s.c0_row
+    x, y, g, grad, direction = s.x, s.y, s.g, s.grad, s.direction
+    in_omega, active, chosen = s.in_omega, s.active, s.chosen
     funcs = valid.shape[1]
     for f in range(funcs):  # LED locations with the latest neighbour positions
         src = src_unit[j, f]
@@ -246,10 +295,14 @@ def _update_unit(j, pos, lam_row, x_out, lam_out, valid, coop, src_unit, src_poi
 
 
 @njit(cache=True, _nrt=False)
-def _trials(scratch, z, lam, running, iterations, projections, delta_sq, finite, valid, coop, src_unit,
-            src_point, n_r, k, c0, heights, hs_a, hs_b, eps, ccgp, sequential, beta, xi):
+def _trials(scratch, a):
     """The loop of ``fused_iteration`` over the running trials, on preallocated scratch buffers."""
-    z_new, lam_new, pos, x, y, g, grad, direction, in_omega, active, chosen, lam_row, lam_out, x_out, c0_row = scratch
+    z, lam, running, iterations, projections, delta_sq, finite = (
+        a.z, a.lam, a.running, a.iterations, a.projections, a.delta_sq, a.finite)
+    valid, c0, heights, hs_a, hs_b, sequential = a.valid, a.c0, a.heights, a.hs_a, a.hs_b, a.sequential
+    z_new, lam_new, pos, x, lam_row, lam_out, x_out, c0_row = (
+        scratch.z_new, scratch.lam_new, scratch.pos, scratch.x, scratch.lam_row, scratch.lam_out, scratch.x_out,
+        scratch.c0_row)
     units, dim = z.shape[1], z.shape[2]
     funcs, groups = valid.shape[1], lam.shape[2]
     for i in range(running.shape[0]):
@@ -268,9 +321,7 @@ def _trials(scratch, z, lam, running, iterations, projections, delta_sq, finite,
                 lam_row[q] = lam[t, j, q]
             for f in range(funcs):
                 c0_row[f] = c0[t, j, f]
-            spent += _update_unit(j, pos, lam_row, x_out, lam_out, valid, coop, src_unit, src_point, n_r, k,
-                                  c0_row, heights[j], eps, ccgp, beta, xi, x, y, g, grad, in_omega, active,
-                                  direction, chosen)
+            spent += _update_unit(j, heights[j], a, scratch)
             for d in range(dim):
                 z_new[j, d] = x_out[d]
                 if sequential:  # Gauss-Seidel: unit j + 1 sees x_j^(n+1)
@@ -278,7 +329,7 @@ def _trials(scratch, z, lam, running, iterations, projections, delta_sq, finite,
             for q in range(groups):
                 lam_new[j, q] = lam_out[q]
         ok, step = True, 0.0
-        for u in range(units):
+        for u in range(units):  # agents.stopping.squared_step, inline: the kernel allocates nothing
             for d in range(dim):
                 ok = ok and math.isfinite(z_new[u, d])
                 step += (z_new[u, d] - z[t, u, d]) ** 2
@@ -295,25 +346,16 @@ def _trials(scratch, z, lam, running, iterations, projections, delta_sq, finite,
 
 
 @njit(cache=True)
-def fused_iteration(z, lam, running, iterations, projections, delta_sq, finite, valid, coop, src_unit,
-                    src_point, n_r, k, c0, heights, hs_a, hs_b, eps, ccgp, sequential, beta, xi):
-    """Advance every running trial by one iteration n -> n+1, in place.
-
-    z : (trials, units, dim) m and lam : (trials, units, groups) step sizes (groups: 1 for CSGP,
-    2 = [nc, c] for CCGP), updated where the new iterate is finite; iterations, projections :
-    (trials,) counters, incremented. running : (R,) trial indices. delta_sq, finite : (R,)
-    outputs, sum_j ||x_j^(n+1) - x_j^(n)||^2 (0 if not finite) and whether the new iterate is
-    finite. The other arguments are the fields of agents.sets.LambertianSets (heights: zeros in
-    3-D runs). ccgp: Alg. 4, else Alg. 5; sequential: Gauss-Seidel order, else synchronous.
-    """
-    units, dim = z.shape[1], z.shape[2]
-    funcs, groups = valid.shape[1], lam.shape[2]
-    scratch = (
+def fused_iteration(args):
+    """Advance every running trial of ``args`` (a ``FusedArgs``) by one iteration n -> n+1, in place:
+    z, lam, iterations and projections are updated, delta_sq and finite written."""
+    units, dim = args.z.shape[1], args.z.shape[2]
+    funcs, groups = args.valid.shape[1], args.lam.shape[2]
+    scratch = Scratch(
         np.empty((units, dim)), np.empty((units, groups)), np.empty((units, 3)),  # z_new, lam_new, pos
         np.empty(dim), np.empty((funcs, 3)), np.zeros(funcs),  # x, y, g
         np.zeros((funcs, dim)), np.zeros((funcs, dim)),  # grad, direction
         np.zeros(funcs, np.bool_), np.zeros(funcs, np.bool_), np.zeros(funcs, np.bool_),  # in_omega, active, chosen
         np.empty(groups), np.empty(groups), np.empty(dim), np.empty(funcs),  # lam_row, lam_out, x_out, c0_row
     )
-    _trials(scratch, z, lam, running, iterations, projections, delta_sq, finite, valid, coop, src_unit,
-            src_point, n_r, k, c0, heights, hs_a, hs_b, eps, ccgp, sequential, beta, xi)
+    _trials(scratch, args)
