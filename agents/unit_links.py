@@ -11,7 +11,7 @@ With the other end of each link at the latest broadcast position, unit j's cost 
 sign = +1, own_offset = a_{j,k}, other = y_l or x_i + b_{i,l} for an incoming link; sign = -1,
 own_offset = b_{j,l}, other = x_i + a_{i,k} for an outgoing one. d alpha / d x_j = sign grad_d alpha
 (eqs. 5.104-5.105, the first ``dim`` components). s_f = sigma_f, or, to weigh a neighbour's
-estimate by its uncertainty Sigma_i, s_f^2 = sigma_f^2 + grad_f^T Sigma_i grad_f [choice].
+estimate by its uncertainty Sigma_i, s_f^2 = sigma_f^2 + grad_f^T Sigma_i grad_f [vlpnet's choice].
 Shapes: tables (units, funcs) padded to the largest per-unit count (``valid`` marks real
 entries), measurements (trials, units, funcs).
 """
@@ -180,7 +180,7 @@ def link_values(
     if cov is not None:
         sigma_other = cov[:, np.where(coop, other, 0)]  # (trials, rows, funcs, dim, dim)
         spread = np.einsum("trfi,trfij,trfj->trf", grad, sigma_other, grad)
-        var = var + np.where(coop, spread, 0.0)  # s_f^2 [choice: neighbour uncertainty]
+        var = var + np.where(coop, spread, 0.0)  # s_f^2 [vlpnet's choice: neighbour uncertainty]
     n_t, n_r = params[0], params[1]
     facing = (np.einsum("...i,...i->...", d, n_t) > 0) & (np.einsum("...i,...i->...", d, n_r) < 0)
     return LinkValues(

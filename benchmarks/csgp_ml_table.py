@@ -1,4 +1,4 @@
-"""The csgp-ml table of issue 4 item 5: CSGP, csgp-ml, the 100-start MLE and the 2-D CRLB per point.
+"""The csgp-ml table of docs/csgp-ml.md: CSGP, csgp-ml, the 100-start MLE and the 2-D CRLB per point.
 
 For every ceiling power of the thesis sweep, both noise types and cooperative or not, csgp-ml runs
 on the same measurements as CSGP (one ``run_local``, whose extras hold the CSGP stage). The MLE

@@ -1,12 +1,12 @@
-"""The "engine" suite: how cheap Monte Carlo is on the batched engine (issue 4, item 4).
+"""The "engine" suite: how cheap Monte Carlo is on the batched engine.
 
 On the thesis network at 100 mW (cooperative, delta 1e-10, at most 1000 iterations): CSGP and
 CCGP trials per second batched over each size, the 100-start MLE's time per trial, their ratio,
 the peak memory per size and its growth, and the step-function engine (before the fused kernel)
 beside the fused one. Every figure comes from a fresh process with one thread
 (benchmarks.engine_probe). Rates are per CPU second of that process, i.e. per core, so a loaded
-machine does not distort them; wall-clock rates are reported beside them. The prototype's
-figures (spec/seed004_ch5.md §7, Python/numpy on a shared 2-core box) are shown for reference.
+machine does not distort them; wall-clock rates are reported beside them. The reference
+prototype's figures (an independent Python/numpy run on a shared 2-core box) are shown for reference.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from coordinator.cli.args import fmt, progress_bar
 
 __all__ = ["run"]
 
-# spec/seed004_ch5.md §7: s per trial, one trial at a time unless said otherwise
+# the reference prototype: s per trial, one trial at a time unless said otherwise
 PROTOTYPE = {"csgp_one": 0.080, "ccgp_one": 0.37, "mle": 0.67, "csgp_batched_200": 0.02}
 _ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                                       "NUMBA_NUM_THREADS")}
@@ -122,7 +122,7 @@ def _table(f: dict, sizes: list[int], reference: int, load: float) -> Table:
 def run(console: Console, *, trials: list[int] | None = None, quick: bool = False) -> dict:
     """Measure, print the table, return the figures (keys csgp_trials_per_s, csgp_speedup_vs_mle, ...)."""
     sizes = sorted(trials or ([50, 200] if quick else [1000, 10000]))
-    reference = min(sizes) if quick else 200  # the prototype's batch (spec §7)
+    reference = min(sizes) if quick else 200  # the reference prototype's batch
     jobs = _jobs(sizes, reference, loop_trials=2 if quick else 10, mle_trials=1 if quick else 12)
     load = os.getloadavg()[0]
     with progress_bar(console, True, "bench engine") as tick:

@@ -18,7 +18,7 @@ import numpy as np
 from coordinator.scenario.shipped import SCENARIOS_DIR
 
 POWERS_W = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)  # thesis Fig. 5.5 sweep of P_c
-MLE_STARTS = {"gaussian": 100, "exponential": 25}  # spec §7: 100 starts (Gaussian), 25 (exponential)
+MLE_STARTS = {"gaussian": 100, "exponential": 25}  # 100 starts (thesis Sec. 5.5), 25 (exponential, as the reference prototype)
 
 
 def point_key(noise: str, power_w: float, cooperative: bool, seed: int, trials: int) -> str:

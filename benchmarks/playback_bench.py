@@ -1,4 +1,4 @@
-"""Playback speed (issue 6): epochs per second and real-time factor of the local and Zenoh engines.
+"""Playback speed (`vlpnet play`): epochs per second and real-time factor of the local and Zenoh engines.
 
 The shipped highway scenario (50 vehicles, 60 s at 10 Hz) played in the cooperative mode only,
 as ``vlpnet play`` would with one engine; ``--epochs`` shortens it. Prints figures, asserts

@@ -1,4 +1,4 @@
-"""The ``vlpnet`` command line (DESIGN.md: the CLI contract).
+"""The ``vlpnet`` command line (README.md: the commands, their outputs and exit codes).
 
 Each command lives in ``coordinator/cli/commands/<name>.py`` and registers its own sub-parser.
 Exit codes: 0 success, 2 bad input (one line naming the file, the field and the problem),

@@ -14,7 +14,7 @@ __all__ = ["write_snr_figure", "write_convergence_figure"]
 
 
 def write_snr_figure(outcome, path: str | Path) -> Path:
-    """Position and orientation RMSE against SNR (dB) with the CRB (seed 001 Fig. 9, seed 002 Fig. 8)."""
+    """Position and orientation RMSE against SNR (dB) with the CRB (Shen 2020 Fig. 9, Zhou 2018 Fig. 8)."""
     from coordinator.locate.study import bound_orientation_deg
 
     pts = [p for p in outcome.points if p.snr_db is not None]
@@ -39,7 +39,7 @@ def write_snr_figure(outcome, path: str | Path) -> Path:
 
 def write_convergence_figure(curves: dict[str, tuple[np.ndarray, np.ndarray]], bound: tuple[float, float],
                              path: str | Path, title: str = "") -> Path:
-    """RMSE against iteration per estimator (seed 001 Fig. 6, seed 002 Figs. 4-5).
+    """RMSE against iteration per estimator (Shen 2020 Fig. 6, Zhou 2018 Figs. 4-5).
 
     curves : name -> (position RMSE (iterations+1,) m, orientation RMSE (iterations+1,) deg);
     bound : (position m, orientation deg), drawn as horizontal lines.

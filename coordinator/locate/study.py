@@ -4,8 +4,8 @@ Orchestration only: the model is ``channel.pose.receiver``, the estimators are `
 Each SNR point draws ``trials`` measurement sets from the scenario seed (link streams of
 ``channel.noise``), runs the estimator in batches (progress, and partial results if interrupted)
 and scores the errors against the bound: position error ||r^ - r|| (m); orientation error in
-degrees, the rotation angle of R R^T (seed 001, eq. 24) or, for a one-PD receiver whose roll is
-unobservable, the angle between the true and estimated PD axes (seed 002).
+degrees, the rotation angle of R R^T (Shen 2020, eq. 24) or, for a one-PD receiver whose roll is
+unobservable, the angle between the true and estimated PD axes (Zhou 2018).
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def estimator_rng(seed: int, point: int, batch: int) -> np.random.Generator:
 
 
 def pose_bound(setup: PoseSetup) -> PoseBound:
-    """The paper's CRB at the truth: seed 001 for a PD array, seed 002 (pinv) for one PD."""
+    """The paper's CRB at the truth: Shen 2020 for a PD array, Zhou 2018 (pinv) for one PD."""
     p = setup.problem
     if p.model.n_pds == 1:
         return pointing_crb(p.model, setup.r_true, setup.R_true[:, 2], p.sigma_w, p.observed)

@@ -1,4 +1,4 @@
-"""summary.json of ``vlpnet locate``: errors and bounds per SNR point, DESIGN.md's unit fields."""
+"""summary.json of ``vlpnet locate``: errors and bounds per SNR point, with the unit-suffixed fields of ``vlpnet run``'s summary."""
 
 from __future__ import annotations
 

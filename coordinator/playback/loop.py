@@ -1,4 +1,4 @@
-"""Vehicular playback over time (issue 6): the medium's epoch loop around a ``PlaybackEngine``.
+"""Vehicular playback over time (thesis Sec. 5.1.3.2): the medium's epoch loop around a ``PlaybackEngine``.
 
 Each epoch k at time t_k the medium
 1. moves the vehicles to their trajectory positions (vehicles enter and leave with the trace),

@@ -22,7 +22,7 @@ from coordinator.playback.loop import ModeTrack, Playback
 __all__ = ["playback_summary", "write_playback_summary", "write_playback_trace", "write_playback_figures",
            "CRLB_FACTOR"]
 
-CRLB_FACTOR = 5.0  # issue 6 acceptance: error within 5x the CRLB
+CRLB_FACTOR = 5.0  # vlpnet's acceptance bar (docs/playback.md): error within 5x the CRLB
 
 
 def _num(v: float) -> float | None:
@@ -67,7 +67,7 @@ def _mode(pb: Playback, track: ModeTrack, n: int) -> dict[str, Any]:
 
 
 def _engine_stats(pb: Playback) -> dict[str, Any]:
-    """Messages of the run (DESIGN's sent / received / dropped; zero in-process), with the
+    """Messages of the run (sent / received / dropped, as in ``vlpnet run``'s summary; zero in-process), with the
     distributed engine's own counters per mode under ``by_mode``."""
     stats = {("cooperative" if t.cooperative else "non_cooperative"): st
              for t, st in zip(pb.tracks, pb.engine_stats) if st is not None}

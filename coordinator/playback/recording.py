@@ -1,4 +1,4 @@
-"""The rerun recording of a vehicular playback (issue 6), through its own ``rr.RecordingStream``.
+"""The rerun recording of a vehicular playback, through its own ``rr.RecordingStream``.
 
 Layout, on the ``epoch`` sequence and ``time`` (s) timelines:
 - static ``world/anchors``: street and traffic lights;

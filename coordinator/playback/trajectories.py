@@ -1,4 +1,4 @@
-"""Vehicle trajectories over time and the built-in generators (issue 6).
+"""Vehicle trajectories over time and the built-in generators.
 
 ``Trajectories`` holds, per epoch and vehicle, the box centre (x, y) in m, the heading (yaw, rad
 from world +x, counter-clockwise) and the speed (m/s); NaN marks a vehicle that is not on the road

@@ -45,7 +45,7 @@ def _assert_moments(noise: np.ndarray, mean: float, var: float, *, n_sigma: floa
 
 
 def test_shot_thermal_default_matches_calibrated_sigma():
-    """Spec §6: at the calibrated bandwidth the noise equals the thesis's sigma = 1.336e-8 W, the
+    """Thesis Sec. 5.5: at the calibrated bandwidth the noise equals the thesis's sigma = 1.336e-8 W, the
     signal shot term is < 0.1% of it even at 10 W ceiling power (P_r <= 5 uW), and the thermal
     terms are < 1e-4 of the background shot term."""
     model = ShotThermalNoise()
@@ -56,7 +56,7 @@ def test_shot_thermal_default_matches_calibrated_sigma():
 
 
 def test_shot_thermal_komine_bandwidth_gives_spec_sigma():
-    """Spec §6: Komine's B = 100 MHz gives sigma_P = sigma_I / R_p = 6.8e-7 W."""
+    """Komine's B = 100 MHz gives sigma_P = sigma_I / R_p = 6.8e-7 W."""
     assert_allclose(ShotThermalNoise(bandwidth_hz=100e6).sigma_w(np.array([0.0])), 6.8e-7, rtol=1e-2)
 
 

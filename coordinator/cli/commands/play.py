@@ -1,4 +1,4 @@
-"""`vlpnet play`: vehicular V2V/V2I playback over time (issue 6) on the local or the Zenoh engine."""
+"""`vlpnet play`: vehicular V2V/V2I playback over time (thesis Sec. 5.1.3.2) on the local or the Zenoh engine."""
 
 from __future__ import annotations
 

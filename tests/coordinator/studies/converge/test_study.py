@@ -1,4 +1,4 @@
-"""Convergence classes of the real algorithms on the thesis network (spec §7, §8: Figs. 5.6 and 5.8).
+"""Convergence classes of the real algorithms on the thesis network (Keskin 2018, Figs. 5.6 and 5.8).
 
 CCGP with Gaussian noise limit-cycles (the residual plateaus), CSGP-nc converges, and with
 subtractive exponential noise (the consistent case) CCGP has no plateau.
@@ -54,7 +54,7 @@ PLATEAUS = {(0.1, False): 4.4e-2, (0.1, True): 9.5e-2, (1.0, False): 8.2e-3, (1.
 @pytest.mark.slow
 @pytest.mark.parametrize("power_w", [0.1, 1.0])
 def test_classes_and_plateaus_200_trials(keskin, power_w):
-    """Also spec §7's residual levels (M = 200): CCGP's Gaussian plateau (4.4e-2 nc / 9.5e-2 c at
+    """Also the reference prototype's residual levels (M = 200): CCGP's Gaussian plateau (4.4e-2 nc / 9.5e-2 c at
     100 mW, 8.2e-3 / 1.4e-2 at 1 W, within a factor 2), and its decay below 1e-3 with exponential noise."""
     cases = _cases(keskin, power_w, 200)
     _check_fig_5_6_and_5_8(cases)

@@ -1,4 +1,4 @@
-"""Keskin 2018 Ch. 5 reproduction: every spec §8 claim is reported, with Figs. 5.3-5.8 as PNGs."""
+"""Keskin 2018 Ch. 5 reproduction: every claim of thesis Sec. 5.5 is reported, with Figs. 5.3-5.8 as PNGs."""
 
 import json
 import subprocess
@@ -9,7 +9,7 @@ import pytest
 from coordinator.cli.main import main
 from coordinator.studies.reproduce.papers import PAPERS, keskin2018
 
-# spec §8, one row per claim
+# thesis Sec. 5.5, one row per claim
 SPEC_CLAIMS = ["Fig. 5.3", "Fig. 5.4", "Fig. 5.5", "Fig. 5.5", "Fig. 5.5", "Fig. 5.5", "Fig. 5.6", "Fig. 5.7", "Fig. 5.8"]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -50,7 +50,7 @@ def test_reproduce_bad_paper_exits_2(tmp_path, capsys):
 
 
 def test_reproduce_quick_cli_writes_the_full_report(repo_root, tmp_path):
-    """`vlpnet reproduce --quick` in CI (issue 4): ~80 s for all three papers on this machine."""
+    """`vlpnet reproduce --quick` in CI: ~80 s for all three papers on this machine."""
     out = tmp_path / "quick"
     done = subprocess.run([sys.executable, "-m", "coordinator.cli.main", "reproduce", "--quick", "--out", str(out)],
                           cwd=repo_root, capture_output=True, text=True, timeout=900)

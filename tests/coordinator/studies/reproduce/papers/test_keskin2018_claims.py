@@ -1,4 +1,4 @@
-"""The claim checks of spec §8 on constructed inputs (each must be able to fail) and the §9 CRLB target."""
+"""The claim checks of thesis Sec. 5.5 on constructed inputs (each must be able to fail) and the Fig. 5.3 CRLB."""
 
 import json
 from pathlib import Path
@@ -63,7 +63,7 @@ def thesis_bounds():
 
 
 def test_fig53_bounds_reproduce_the_spec_target(thesis_bounds):
-    """spec §9 target 1: 3-D CRLB at 300 mW, nc 1.466/0.837 m and c 1.036/0.702 m (43.0/13.5 cm)."""
+    """Fig. 5.3, reference prototype: 3-D CRLB at 300 mW, nc 1.466/0.837 m and c 1.036/0.702 m (43.0/13.5 cm)."""
     assert_allclose(thesis_bounds["noncoop"][1], [1.466, 0.837], rtol=2e-3)
     assert_allclose(thesis_bounds["coop"][1], [1.036, 0.702], rtol=2e-3)
     claim = checks._claim_fig53(thesis_bounds, "p")

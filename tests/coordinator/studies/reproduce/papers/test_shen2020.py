@@ -1,4 +1,4 @@
-"""The seed 001 reproduction module: claims, figures and the path geometry."""
+"""The Shen 2020 reproduction module: claims, figures and the path geometry."""
 
 import numpy as np
 import pytest

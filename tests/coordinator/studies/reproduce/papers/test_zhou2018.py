@@ -1,4 +1,4 @@
-"""The seed 002 reproduction module: claims, figures and the random UE poses."""
+"""The Zhou 2018 reproduction module: claims, figures and the random UE poses."""
 
 import numpy as np
 import pytest
