@@ -1,4 +1,4 @@
-"""One VLC unit as an asyncio agent on a ``Bus`` (thesis Remark 2, spec/seed004_ch5.md §4.5).
+"""One VLC unit as an asyncio agent on a ``Bus`` (Keskin 2018, Ch. 5, Remark 2).
 
 Life of an agent:
 1. subscribe to its spec, measurements, the anchor beacons and the control keys, declare the
@@ -16,20 +16,21 @@ Schedules:
   (the thesis' Gauss-Seidel order, n^ = n+1 for i < j);
 - ``asynchronous``: after ``ctl/round 0`` every agent iterates at its own pace with the latest
   estimates it has, and marks itself idle when ||dx_j||^2 < delta / N_V and nothing new arrived
-  (spec §4.5, distributed stop rule [choice]).
+  (the stopping rule of Keskin 2018, Sec. 5.5, ``agents.stopping``, with delta shared out evenly
+  over the N_V units: each agent sees only its own step).
 While it waits, an agent re-publishes its latest estimate every ``resend_ms``, so a lost message
 only delays its neighbours. A neighbour that dies is not waited for; its sets are dropped after
 ``staleness_s`` (``agents.net.neighbours``).
 
 The receiver (bus callbacks feeding one queue), the stepper and the re-publisher live in one
 ``asyncio.TaskGroup``; ``ctl/stop``, the disappearance of the coordinator or cancellation ends the
-group, and the bus is closed by the caller's exit stack.
+group, and the bus is closed by the caller's exit stack. The handlers notify ``Agent.changes``
+(``agents.net.waiting``) after every change of state; the stepper waits on it, never on a timer.
 """
 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import dataclasses
 import time
 from collections.abc import Callable
@@ -41,6 +42,7 @@ from agents.net.bus import Bus
 from agents.algorithms.steps import STEPS, initial_step_sizes
 from agents.net.impairments import Impairments, impairment_rng
 from agents.net.neighbours import NeighbourTable
+from agents.net.waiting import Changes
 from agents.sets import LambertianSets, build_sets, with_heights
 from agents.net.wire import (
     Keys, WireError, decode_beacon, decode_est, decode_meas, decode_round, decode_stop, encode_est,
@@ -68,7 +70,7 @@ class Agent:
         self.beacons: dict[str, dict] = {}
         self.round: dict | None = None
         self.stop_reason: str | None = None
-        self._changed = asyncio.Event()
+        self.changes = Changes()  # notified by every handler that changed the state above
         self._inbox: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue()
         self._seq = 0
         self._last_msg: bytes | None = None
@@ -80,7 +82,7 @@ class Agent:
     def freeze(self) -> None:
         """Hang: compute and send nothing more (fault injection in one process)."""
         self.frozen = True
-        self._wake()
+        self.changes.notify()
 
     def leave(self) -> None:
         """Withdraw the liveliness token, as an expired lease does for a hung process."""
@@ -89,9 +91,6 @@ class Agent:
     # --- receiving -----------------------------------------------------------------------------
     def _post(self, key: str, payload: bytes) -> None:
         self._inbox.put_nowait((key, payload))
-
-    def _wake(self) -> None:
-        self._changed.set()
 
     def _on_ctl(self, key: str, payload: bytes) -> None:
         """Spec, round and stop messages (coordinator -> agent), validated here."""
@@ -110,7 +109,7 @@ class Agent:
                 self.stop_reason = decode_stop(payload)["reason"]
         except WireError:
             self.counters["invalid"] += 1
-        self._wake()
+        self.changes.notify()
 
     def _on_meas(self, key: str, payload: bytes) -> None:
         try:
@@ -120,7 +119,7 @@ class Agent:
             return
         if self.rss is None and m["epoch"] == 0:
             self.rss = dict(zip(m["links"], m["rss"]))
-            self._wake()
+            self.changes.notify()
 
     def _on_beacon(self, key: str, payload: bytes) -> None:
         try:
@@ -132,7 +131,7 @@ class Agent:
             return
         if b["id"] not in self.beacons:
             self.beacons[b["id"]] = b
-            self._wake()
+            self.changes.notify()
 
     def _on_alive(self, key: str, alive: bool) -> None:
         role, node = key.split("/")[-2:]
@@ -140,7 +139,7 @@ class Agent:
             self.stop_reason = self.stop_reason or "coordinator gone"
         elif role == "agent" and self.neighbours is not None:
             self.neighbours.set_alive(node, alive, self.clock())
-        self._wake()
+        self.changes.notify()
 
     def _on_est(self, key: str, payload: bytes) -> None:
         """A neighbour's estimate: validate, then apply the receive-side impairments."""
@@ -168,7 +167,7 @@ class Agent:
         nb = self.neighbours.by_id[m["unit"]]
         prev = None if m["prev"] is None else np.asarray(m["prev"])
         if nb.store(m["iter"], np.asarray(m["x"]), prev):
-            self._wake()
+            self.changes.notify()
         else:
             self.counters["stale"] += 1
 
@@ -212,23 +211,14 @@ class Agent:
 
     # --- waiting -------------------------------------------------------------------------------
     async def _until(self, ready: Callable[[], bool], timeout_s: float | None = None) -> None:
-        """Wait until ready() holds; raises AgentStopped on ctl/stop, TimeoutError after timeout_s."""
-        deadline = None if timeout_s is None else self.clock() + timeout_s
-        while True:
-            if self.stop_reason is not None:
-                raise AgentStopped(self.stop_reason)
-            if self.frozen:
-                await asyncio.sleep(3600.0)
-                continue
-            if ready():
-                return
-            self._changed.clear()
-            wait = 0.25 if deadline is None else min(0.25, max(0.0, deadline - self.clock()))
-            if deadline is not None and wait <= 0.0:
-                raise TimeoutError
-            with contextlib.suppress(TimeoutError):  # asyncio.timeout, unlike wait_for, never eats a cancel
-                async with asyncio.timeout(wait):
-                    await self._changed.wait()
+        """Wait until ready() holds; raises AgentStopped on ctl/stop, TimeoutError after timeout_s.
+
+        A frozen agent hangs here until cancelled, whatever arrives later: a hung process answers nothing."""
+        await self.changes.wait_for(lambda: self.stop_reason is not None or self.frozen or ready(), timeout_s)
+        if self.stop_reason is not None:
+            raise AgentStopped(self.stop_reason)
+        if self.frozen:
+            await self.changes.wait_for(lambda: False)
 
     # --- the run -------------------------------------------------------------------------------
     async def run(self) -> dict[str, int]:

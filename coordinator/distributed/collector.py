@@ -3,17 +3,18 @@ round barrier and collects every estimate into the history the local engine woul
 
 Rounds (synchronous and sequential schedules): after x^(n) of every member has arrived, the
 collector applies the stopping rule of the engine, sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta
-[choice, spec §4.4], and records the residual of eq. 5.103; then it asks for round n+1. Members
-are the units alive (liveliness) and ready; a member that dies mid-round is not waited for, and its
-estimate is held. The asynchronous schedule has no rounds: the run ends when every live member
+(Keskin 2018, Sec. 5.5; ``agents.stopping``), and records the residual of eq. 5.103; then it asks
+for round n+1. Members are the units alive (liveliness) and ready; a member that dies mid-round
+is not waited for, and its estimate is held. The asynchronous schedule has no rounds: the run ends when every live member
 reports idle and no busy estimate has arrived for ``QUIET_S``, or all reached n_max.
 Specs and rounds go out once each, as critical messages (``Bus.publish(critical=True)``): Zenoh
 drops regular ones on a congested link, and a lost round would hang the barrier.
+The handlers notify ``Collector.changes`` (``agents.net.waiting``) after every change of the
+records; the drivers wait on it, never on a timer.
 """
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import time
 from collections.abc import Awaitable, Callable
@@ -23,6 +24,7 @@ import numpy as np
 
 from agents.net.agent_spec import AgentSpec, Resume
 from agents.net.bus import Bus
+from agents.net.waiting import Changes
 from agents.net.wire import Keys, WireError, decode_est, decode_ready, decode_report, encode_round, pack
 
 __all__ = ["Collector", "UnitRecord", "RoundsResult", "QUIET_S"]
@@ -79,7 +81,7 @@ class Collector:
         self.round = -1
         self.invalid_other = 0
         self.stopping = False  # set once ctl/stop goes out: departures after it are not losses
-        self._changed = asyncio.Event()
+        self.changes = Changes()  # notified by every handler that changed a record
         self._last_busy = clock()
 
     # --- handlers ------------------------------------------------------------------------------
@@ -110,7 +112,7 @@ class Collector:
                 self._last_busy = self.clock()
         if m["iter"] >= rec.last_iteration:
             rec.lam, rec.idle = m["lam"], m["idle"]
-        self._changed.set()
+        self.changes.notify()
 
     def _on_ready(self, key: str, payload: bytes) -> None:
         try:
@@ -120,7 +122,7 @@ class Collector:
             return
         if unit in self.records and self.records[unit].alive:
             self.records[unit].ready = True
-            self._changed.set()
+            self.changes.notify()
 
     def _on_report(self, key: str, payload: bytes) -> None:
         try:
@@ -133,7 +135,7 @@ class Collector:
             for name in ("sent", "received", "dropped", "invalid"):
                 rec.counters[name] = rec.counters.get(name, 0) + r[name]
             rec.counters["reports"] = rec.counters.get("reports", 0) + 1
-            self._changed.set()
+            self.changes.notify()
 
     def _on_alive(self, key: str, alive: bool) -> None:
         rec = self.records.get(Keys.last_chunk(key))
@@ -153,7 +155,7 @@ class Collector:
             rec.ready = False
             rec._gone_at = now
             rec.lost.append(mark)
-        self._changed.set()
+        self.changes.notify()
 
     def _spec_for(self, rec: UnitRecord) -> AgentSpec:
         """The unit's spec; after a restart it resumes from its last published estimate."""
@@ -166,14 +168,10 @@ class Collector:
     # --- waiting -------------------------------------------------------------------------------
     async def until(self, ready: Callable[[], bool], timeout_s: float | None = None) -> bool:
         """Wait until ready() holds; False if timeout_s passed first."""
-        deadline = None if timeout_s is None else self.clock() + timeout_s
-        while not ready():
-            if deadline is not None and self.clock() >= deadline:
-                return False
-            self._changed.clear()
-            with contextlib.suppress(TimeoutError):  # asyncio.timeout, unlike wait_for, never eats a cancel
-                async with asyncio.timeout(0.05):
-                    await self._changed.wait()
+        try:
+            await self.changes.wait_for(ready, timeout_s)
+        except TimeoutError:
+            return False
         return True
 
     def members(self) -> list[str]:
@@ -244,18 +242,27 @@ class Collector:
         self.round = 0
         self.bus.publish(self.keys.round, encode_round(0, self.members()), critical=True)
 
+        def all_idle() -> bool:
+            return all(self.records[u].idle for u in self.members())
+
         def finished() -> bool:
             live = [self.records[u] for u in self.members()]
             if not live:
                 return True
             at_max = all(r.last_iteration >= self.max_iterations for r in live)
-            idle = all(r.idle for r in live) and self.clock() - self._last_busy > QUIET_S
-            return at_max or idle
+            return at_max or (all_idle() and self.clock() - self._last_busy > QUIET_S)
 
-        done = set()
+        done: set[tuple[str, int]] = set()  # (unit, iteration) handed to on_iteration
+
+        def news() -> bool:
+            return any((u, self.records[u].last_iteration) not in done for u in self.units)
+
         while not finished():
-            await self.until(lambda: True)
-            await asyncio.sleep(0.01)
+            # a new estimate, a change of the members' idleness, or (all idle) the end of QUIET_S
+            idle = all_idle()
+            quiet_left = max(0.0, QUIET_S - (self.clock() - self._last_busy)) if idle else None
+            with contextlib.suppress(TimeoutError):
+                await self.changes.wait_for(lambda: finished() or news() or all_idle() != idle, quiet_left)
             for u in self.units:
                 it = self.records[u].last_iteration
                 if (u, it) not in done:
