@@ -44,6 +44,7 @@ from agents.net.impairments import Impairments, impairment_rng
 from agents.net.neighbours import NeighbourTable
 from agents.net.waiting import Changes
 from agents.sets import LambertianSets, build_sets, with_heights
+from agents.stopping import delta_reached, squared_step
 from agents.net.wire import (
     Keys, WireError, decode_beacon, decode_est, decode_meas, decode_round, decode_stop, encode_est,
     encode_ready, encode_report, unpack,
@@ -348,10 +349,10 @@ class Agent:
             seen = {nb.id: nb.latest() for nb in self.neighbours}
             prev = self._full(z)
             z_new, lam = self._step(sets, me, n_local, z, lam, None)
-            moved = float(np.sum((z_new - z) ** 2))
+            moved = squared_step(z_new[0], z[0])  # this unit's own ||x^(n+1) - x^(n)||^2
             z, n = z_new, n + 1
             fresh = any(not _same(nb.latest(), seen[nb.id]) for nb in self.neighbours)
-            idle = moved < tolerance and not fresh
+            idle = bool(delta_reached(moved, tolerance)) and not fresh
             self._publish_est(n, self._full(z), prev, lam, idle)
             if idle:
                 await self._until(lambda: any(not _same(nb.latest(), nb.used) for nb in self.neighbours))

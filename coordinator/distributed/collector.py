@@ -26,6 +26,7 @@ from agents.net.agent_spec import AgentSpec, Resume
 from agents.net.bus import Bus
 from agents.net.waiting import Changes
 from agents.net.wire import Keys, WireError, decode_est, decode_ready, decode_report, encode_round, pack
+from agents.stopping import delta_reached, squared_step
 
 __all__ = ["Collector", "UnitRecord", "RoundsResult", "QUIET_S"]
 
@@ -220,7 +221,7 @@ class Collector:
             for j, u in enumerate(self.units):
                 if n + 1 in self.records[u].estimates:
                     z_new[j] = self.records[u].estimates[n + 1]
-            delta_sq = float(np.sum((z_new[:, : self.dim] - z[:, : self.dim]) ** 2))
+            delta_sq = float(squared_step(z_new[:, : self.dim], z[:, : self.dim]))
             steps.append(np.sqrt(delta_sq))
             residuals.append(np.sqrt(delta_sq) / len(self.units))  # eq. 5.103
             z = z_new
@@ -228,7 +229,7 @@ class Collector:
             n += 1
             if progress is not None:
                 progress(n, members)
-            if delta_sq < self.delta and not (settle is not None and await settle()):
+            if delta_reached(delta_sq, self.delta) and not (settle is not None and await settle()):
                 converged = True
                 break
             if n >= self.max_iterations:
