@@ -1,4 +1,4 @@
-"""One vehicle's tracking agent on a ``Bus`` (issue 6): the Zenoh side of ``agents.playback.engine``.
+"""One vehicle's tracking agent on a ``Bus``: the Zenoh side of ``agents.playback.engine``.
 
 The agent lives while its vehicle is on the road: it subscribes to its own epoch inputs
 (``play/<vehicle>``) and to the iterates of the other vehicles (``track/*``), then declares its
@@ -25,7 +25,10 @@ neighbour's subscription reached the router, costs time, never a different resul
 idle at the end of an epoch do not flood the router at 10 Hz each. Inputs of an epoch already
 played are ignored.
 
-The task ends when it is cancelled (the vehicle left); the caller closes the bus.
+The epoch loop and the re-sender live in one ``asyncio.TaskGroup``; the task ends when it is
+cancelled (the vehicle left), and the caller closes the bus. ``_on_track`` notifies
+``PlaybackAgent.changes`` (``agents.net.waiting``) after every iterate it stores; the round
+barrier waits on it.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from agents.net.bus import Bus
+from agents.net.waiting import Changes
 from agents.playback.odometry import dead_reckon
 from agents.playback.tracker import EpochSolver, TrackerOptions, epoch_problem
 from agents.playback.wire import HEARD_FIELDS, PlayKeys, decode_play, decode_track, encode_track, vehicle_name
@@ -105,14 +109,14 @@ class PlaybackAgent:
         self._final: dict[tuple[int, int], int] = {}  # (epoch, vehicle) -> its last iteration
         self._heard: dict[tuple[int, int], np.ndarray] = {}  # (epoch, vehicle) -> the V2V links it heard
         self._heard_out = np.zeros((0, HEARD_FIELDS))  # the V2V links this vehicle heard this epoch
-        self._changed = asyncio.Event()
+        self.changes = Changes()  # notified when an iterate is stored
         self._subscriptions: dict[int, Callable[[], None]] = {}  # vehicle -> its unsubscriber
         self._last_heard: dict[int, int] = {}  # vehicle -> the last epoch it was heard
         self._played = -1  # the last epoch played
         self._history: list[np.ndarray | None] = []  # this epoch's iterates so far
         self._final_now = False
         self._fresh = asyncio.Event()  # a new iterate went out: the re-sender starts over
-        self.waiting: str | None = None  # what _until waits for
+        self.waiting: str | None = None  # what _until waits for (or waited for when it timed out)
 
     # --- receiving -----------------------------------------------------------------------------
     def _on_play(self, key: str, payload: bytes) -> None:
@@ -141,7 +145,7 @@ class PlaybackAgent:
             self._heard[slot] = m["heard"]
         if m["final"]:
             self._final[slot] = m["iter"]
-        self._changed.set()
+        self.changes.notify()
 
     def _iterate(self, epoch: int, vehicle: int, n: int) -> tuple[bool, np.ndarray | None]:
         """(available, x) of x_vehicle^(n) in ``epoch``; past its final iteration, its last iterate."""
@@ -154,16 +158,12 @@ class PlaybackAgent:
         return False, None
 
     async def _until(self, ready: Callable[[], bool], what: str) -> None:
-        loop = asyncio.get_running_loop()
-        deadline = loop.time() + WAIT_TIMEOUT_S
+        """Wait until ready() holds; TimeoutError naming ``what`` after WAIT_TIMEOUT_S."""
         self.waiting = what
-        while not ready():
-            self._changed.clear()
-            if loop.time() >= deadline:
-                raise TimeoutError(f"vehicle {self.unit}: no {what} after {WAIT_TIMEOUT_S:.0f} s")
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(deadline - loop.time()):
-                    await self._changed.wait()
+        try:
+            await self.changes.wait_for(ready, WAIT_TIMEOUT_S)
+        except TimeoutError:
+            raise TimeoutError(f"vehicle {self.unit}: no {what} after {WAIT_TIMEOUT_S:.0f} s") from None
         self.waiting = None
 
     def state(self) -> str:
@@ -217,23 +217,27 @@ class PlaybackAgent:
 
     # --- the run -------------------------------------------------------------------------------
     async def run(self) -> None:
-        """Subscribe, show liveliness, then track epoch after epoch (until cancelled)."""
+        """Subscribe, show liveliness, then track epoch after epoch (until cancelled).
+
+        Cancelling it cancels the re-sender too (the task group ends both)."""
         self.bus.subscribe(self.play_keys.play(self.unit), self._on_play)
         self.bus.declare_token(self.keys.alive("agent", self.unit))
-        resender = asyncio.get_running_loop().create_task(self._resender())
-        try:
-            while True:
-                e = await self._inputs.get()
-                if e["epoch"] <= self._played:  # a re-sent input
-                    continue
-                for slot in [s for s in self._iterates if s[0] < e["epoch"]]:  # older epochs are done
-                    self._iterates.pop(slot)
-                    self._final.pop(slot, None)
-                    self._heard.pop(slot, None)
-                self._played, self._history = e["epoch"], []
-                await self._epoch(e)
-        finally:
-            resender.cancel()
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(self._resender())
+            tg.create_task(self._track())
+
+    async def _track(self) -> None:
+        """Play every new epoch input as it arrives."""
+        while True:
+            e = await self._inputs.get()
+            if e["epoch"] <= self._played:  # a re-sent input
+                continue
+            for slot in [s for s in self._iterates if s[0] < e["epoch"]]:  # older epochs are done
+                self._iterates.pop(slot)
+                self._final.pop(slot, None)
+                self._heard.pop(slot, None)
+            self._played, self._history = e["epoch"], []
+            await self._epoch(e)
 
     async def _epoch(self, e: dict) -> None:
         opts, k = self.options, e["epoch"]

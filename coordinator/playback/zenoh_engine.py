@@ -13,6 +13,10 @@ when every running agent has published its final iterate (``track/<vehicle>``).
 
 ``step_epoch`` is synchronous (the ``PlaybackEngine`` protocol): the engine owns an event loop
 and runs it for the duration of each epoch; Zenoh callbacks queued in between are delivered then.
+The agents' tasks live in one ``asyncio.TaskGroup``, held open from the engine's construction
+to ``close()`` by its one root task (``_serve``), which ``close()`` awaits. The handlers and every
+agent task's end notify ``ZenohPlaybackEngine.changes`` (``agents.net.waiting``); the engine
+waits on it for tokens, final iterates and failed agents.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from collections.abc import Callable
 import numpy as np
 
 from agents.net.bus import ZenohBus, zenoh_config
+from agents.net.waiting import Changes
 from agents.playback.engine import EpochInput, EpochOutput, PlaybackError
 from agents.playback.tracker import TrackerOptions
 from agents.playback.runtime import PlaybackAgent
@@ -68,14 +73,25 @@ class ZenohPlaybackEngine:
         self._agent_totals = {"sent": 0, "received": 0, "invalid": 0, "send_failed": 0}  # agents that stopped
         self._finals: dict[int, tuple[np.ndarray | None, int]] = {}
         self._epoch = -1
-        self._changed = asyncio.Event()
+        self.changes = Changes()  # notified by the handlers and when an agent's task ends
         self.closed = False
-        self.loop.run_until_complete(self._attach())
+        self._closing = asyncio.Event()  # close(): the task group may end
+        self._tg: asyncio.TaskGroup | None = None
+        started = self.loop.create_future()
+        self._root = self.loop.create_task(self._serve(started), name=f"vlpnet-play-{self.run_id}")
+        self.loop.run_until_complete(asyncio.wait([started, self._root], return_when=asyncio.FIRST_COMPLETED))
+        if not started.done():
+            self._root.result()  # raises why the hub could not attach
 
-    async def _attach(self) -> None:
+    async def _serve(self, started: asyncio.Future) -> None:
+        """Attach the hub, then hold the agents' task group open until close()."""
         self.hub.subscribe(self.play_keys.track(), self._on_track)
         self.hub.watch(self.keys.alive("agent"), self._on_alive)
         self.hub.declare_token(self.keys.alive("coordinator", self.run_id))
+        async with asyncio.TaskGroup() as tg:
+            self._tg = tg
+            started.set_result(None)
+            await self._closing.wait()
 
     # --- receiving -----------------------------------------------------------------------------
     def _on_track(self, key: str, payload: bytes) -> None:
@@ -88,31 +104,30 @@ class ZenohPlaybackEngine:
         if m["final"] and m["epoch"] == self._epoch:
             with contextlib.suppress(ValueError):
                 self._finals[int(m["unit"][1:])] = (m["x"], m["iter"])
-            self._changed.set()
+            self.changes.notify()
 
     def _on_alive(self, key: str, alive: bool) -> None:
         name = Keys.last_chunk(key)
         if not alive and name in self.alive and name[1:].isdigit() and int(name[1:]) in self.tasks:
             self.membership["token_lost"] += 1  # a running agent's session dropped (e.g. a missed lease)
         (self.alive.add if alive else self.alive.discard)(name)
-        self._changed.set()
+        self.changes.notify()
+
+    def _ended(self) -> list[tuple[int, asyncio.Task]]:
+        """The running vehicles whose agent task has ended, those that failed with an error first."""
+        return sorted(((j, t) for j, t in self.tasks.items() if t.done()), key=lambda jt: jt[1].cancelled())
 
     async def _until(self, ready: Callable[[], bool], timeout_s: float) -> bool:
         """Wait until ready() (True) or timeout_s (False); a failed agent task raises its error."""
-        deadline = self.loop.time() + timeout_s
-        while not ready():
-            failed = [(j, t) for j, t in self.tasks.items() if t.done()]
-            if failed:
-                j, t = failed[0]
-                exc = None if t.cancelled() else t.exception()
-                raise PlaybackError(f"agent of vehicle {j} ended during the playback: {exc!r}")
-            if self.loop.time() >= deadline:
-                return False
-            self._changed.clear()
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(min(0.5, max(0.0, deadline - self.loop.time()))):
-                    await self._changed.wait()
-        return True
+        try:
+            await self.changes.wait_for(lambda: ready() or bool(self._ended()), timeout_s)
+        except TimeoutError:
+            return False
+        if ready():
+            return True
+        j, t = self._ended()[0]
+        exc = None if t.cancelled() else t.exception()
+        raise PlaybackError(f"agent of vehicle {j} ended during the playback: {exc!r}")
 
     # --- membership ----------------------------------------------------------------------------
     async def _agent(self, index: int) -> None:
@@ -138,7 +153,9 @@ class ZenohPlaybackEngine:
 
     async def _start(self, indices: np.ndarray) -> None:
         for j in indices:
-            self.tasks[int(j)] = self.loop.create_task(self._agent(int(j)), name=f"vlpnet-play-{vehicle_name(int(j))}")
+            task = self._tg.create_task(self._agent(int(j)), name=f"vlpnet-play-{vehicle_name(int(j))}")
+            task.add_done_callback(lambda _: self.changes.notify())
+            self.tasks[int(j)] = task
         names = {vehicle_name(int(j)) for j in indices}
         if not await self._until(lambda: names <= self.alive, MEMBERSHIP_TIMEOUT_S):
             raise PlaybackError(f"agents {sorted(names - self.alive)} did not come up within {MEMBERSHIP_TIMEOUT_S:.0f} s")
@@ -203,11 +220,12 @@ class ZenohPlaybackEngine:
             return
         self.closed = True
         try:
-            tasks = list(self.tasks.values())
-            for t in tasks:
+            for t in self.tasks.values():
                 t.cancel()
-            if tasks:
-                self.loop.run_until_complete(asyncio.wait(tasks, timeout=10.0))
+            self._closing.set()
+            self.loop.run_until_complete(asyncio.wait([self._root], timeout=10.0))
+            if self._root.done() and not self._root.cancelled():
+                self._root.exception()  # an agent's failure, already raised by step_epoch as a PlaybackError
             self.tasks.clear()
             self.loop.run_until_complete(self.hub.aclose())
         finally:
