@@ -9,6 +9,7 @@ from numpy.testing import assert_allclose
 
 from agents.net.bus import MemoryBus, MemoryHub, key_matches
 from agents.net.runtime import Agent
+from agents.net.waiting import Changes
 from agents.net.wire import Keys, decode_est, encode_beacon, encode_est, encode_meas, encode_round, encode_stop, pack
 from anchors.node import beacons_of
 from channel.service import Medium
@@ -74,26 +75,49 @@ async def _memory_run(sc, timeout_s=60.0, buses=None):
     return collector, result
 
 
-async def _eventually(cond, timeout_s=30.0):
-    """Poll cond() on the event loop (no fixed sleeps: the machine may be loaded)."""
-    async with asyncio.timeout(timeout_s):
-        while not cond():
-            await asyncio.sleep(0.005)
+WAIT_S = 30.0  # a generous bound on any one wait (the machine may be loaded)
 
 
-async def _bring_up(agent, me, keys, spec, sc):
-    """Hand the agent its spec, measurements and beacons, as coordinator, medium and anchors would."""
-    ready = []
-    me.subscribe(keys.ready(agent.unit), lambda k, p: ready.append(p))
-    while agent.spec is None:  # the agent may not have subscribed yet: keep offering
-        me.publish(keys.spec(agent.unit), pack(spec.to_wire()))
-        await asyncio.sleep(0.01)
+class WatchedBus(MemoryBus):
+    """A MemoryBus that notes the key expressions it subscribed to; ``changes`` is notified on each."""
+
+    def __init__(self, hub: MemoryHub) -> None:
+        super().__init__(hub)
+        self.subscribed: set[str] = set()
+        self.changes = Changes()
+
+    def subscribe(self, key_expr, handler):
+        unsubscribe = super().subscribe(key_expr, handler)
+        self.subscribed.add(key_expr)
+        self.changes.notify()
+        return unsubscribe
+
+
+class Heard(list):
+    """The decoded payloads of a subscription, in order; ``changes`` is notified on each."""
+
+    def __init__(self, decode) -> None:
+        super().__init__()
+        self.decode, self.changes = decode, Changes()
+
+    def __call__(self, key: str, payload: bytes) -> None:
+        self.append(self.decode(payload))
+        self.changes.notify()
+
+
+async def _bring_up(agent, bus, me, keys, spec, sc):
+    """Hand the agent its spec, measurements and beacons, as coordinator, medium and anchors would,
+    each once the agent's ``bus`` has subscribed to it; returns when the agent reports ready."""
+    ready = Heard(bytes)
+    me.subscribe(keys.ready(agent.unit), ready)
+    await bus.changes.wait_for(lambda: {keys.spec(agent.unit), keys.meas(agent.unit)} <= bus.subscribed, WAIT_S)
+    me.publish(keys.spec(agent.unit), pack(spec.to_wire()))
     names, rss = Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed).measurements(agent.unit)
     me.publish(keys.meas(agent.unit), encode_meas(agent.unit, 0, names, rss))
-    while not ready:  # beacons repeat, as real ones do, until the agent is ready
-        for b in beacons_of(sc.network()):
-            me.publish(keys.anchor(b.anchor_id), encode_beacon(b.anchor_id, b.position, b.normal, b.power_w, b.order))
-        await asyncio.sleep(0.01)
+    await bus.changes.wait_for(lambda: all(keys.anchor(a) in bus.subscribed for a in spec.anchors), WAIT_S)
+    for b in beacons_of(sc.network()):
+        me.publish(keys.anchor(b.anchor_id), encode_beacon(b.anchor_id, b.position, b.normal, b.power_w, b.order))
+    await ready.changes.wait_for(lambda: bool(ready), WAIT_S)
 
 
 @pytest.mark.parametrize("schedule", ["synchronous", "sequential"])
@@ -137,16 +161,17 @@ async def test_agent_publishes_its_start_then_steps_on_round():
     x0 = run_local(sc).init[0]
     spec = agent_specs(sc, x0, algorithm="csgp", cooperative=False, seed=sc.seed)["V1"]
     hub, keys = MemoryHub(), Keys(RUN)
-    me, out = hub.bus(), []
-    me.subscribe(keys.est("V1"), lambda k, p: out.append(decode_est(p)))
-    agent = Agent(hub.bus(), RUN, "V1")
-    task = asyncio.ensure_future(agent.run())
-    await _bring_up(agent, me, keys, spec, sc)
-    for n in range(3):
-        me.publish(keys.round, encode_round(n, ["V1"]))
-        await _eventually(lambda: any(m["iter"] == n + 1 for m in out))
-    me.publish(keys.stop, encode_stop("test"))
-    counters = await asyncio.wait_for(task, 5)
+    me, out, bus = hub.bus(), Heard(decode_est), WatchedBus(hub)
+    me.subscribe(keys.est("V1"), out)
+    agent = Agent(bus, RUN, "V1")
+    async with asyncio.TaskGroup() as tg:
+        task = tg.create_task(agent.run())
+        await _bring_up(agent, bus, me, keys, spec, sc)
+        for n in range(3):
+            me.publish(keys.round, encode_round(n, ["V1"]))
+            await out.changes.wait_for(lambda: any(m["iter"] == n + 1 for m in out), WAIT_S)
+        me.publish(keys.stop, encode_stop("test"))
+        counters = await asyncio.wait_for(task, 5)
     iters = sorted({m["iter"] for m in out})
     assert iters == [0, 1, 2, 3]
     assert_allclose(next(m["x"] for m in out if m["iter"] == 0)[:2], x0[0], rtol=0, atol=0)
@@ -170,23 +195,25 @@ async def test_agent_drops_a_lost_neighbours_sets_after_the_staleness_limit():
     spec = agent_specs(sc, x0, algorithm="csgp", cooperative=True, seed=sc.seed)["V1"]
     spec = dataclasses.replace(spec, comms=dataclasses.replace(spec.comms, staleness_s=0.05))
     hub, keys = MemoryHub(), Keys(RUN)
-    me, out = hub.bus(), []
-    me.subscribe(keys.est("V1"), lambda k, p: out.append(decode_est(p)))
+    me, out, bus = hub.bus(), Heard(decode_est), WatchedBus(hub)
+    me.subscribe(keys.est("V1"), out)
     v2_token = hub.bus().declare_token(keys.alive("agent", "V2"))
-    agent = Agent(hub.bus(), RUN, "V1")
-    task = asyncio.ensure_future(agent.run())
-    await _bring_up(agent, me, keys, spec, sc)
-    v2 = [float(x0[1, 0]), float(x0[1, 1]), float(sc.heights[1])]
-    me.publish(keys.est("V2"), encode_est("V2", 0, 1, v2, prev=v2))
-    me.publish(keys.round, encode_round(0, ["V1", "V2"]))
-    await _eventually(lambda: any(m["iter"] == 1 for m in out))
-    v2_token()  # V2 is gone
-    await _eventually(lambda: not agent.neighbours.by_id["V2"].alive)
-    await asyncio.sleep(0.1)  # longer than staleness_s
-    me.publish(keys.round, encode_round(1, ["V1"]))
-    await _eventually(lambda: any(m["iter"] == 2 for m in out))
-    me.publish(keys.stop, encode_stop("test"))
-    await asyncio.wait_for(task, 5)
+    now = [0.0]  # the agent's clock [s]: time passes when the test says so
+    agent = Agent(bus, RUN, "V1", clock=lambda: now[0])
+    async with asyncio.TaskGroup() as tg:
+        task = tg.create_task(agent.run())
+        await _bring_up(agent, bus, me, keys, spec, sc)
+        v2 = [float(x0[1, 0]), float(x0[1, 1]), float(sc.heights[1])]
+        me.publish(keys.est("V2"), encode_est("V2", 0, 1, v2, prev=v2))
+        me.publish(keys.round, encode_round(0, ["V1", "V2"]))
+        await out.changes.wait_for(lambda: any(m["iter"] == 1 for m in out), WAIT_S)
+        v2_token()  # V2 is gone
+        await agent.changes.wait_for(lambda: not agent.neighbours.by_id["V2"].alive, WAIT_S)
+        now[0] += 0.1  # longer than staleness_s
+        me.publish(keys.round, encode_round(1, ["V1"]))
+        await out.changes.wait_for(lambda: any(m["iter"] == 2 for m in out), WAIT_S)
+        me.publish(keys.stop, encode_stop("test"))
+        await asyncio.wait_for(task, 5)
     x = {m["iter"]: np.array(m["x"][:2]) for m in out}
     lam = next(m["lam"] for m in out if m["iter"] == 1)
     net = sc.network()

@@ -9,9 +9,25 @@ import pytest
 
 import agents.playback.runtime as runtime
 from agents.net.bus import MemoryBus, MemoryHub
+from agents.net.waiting import Changes
 from agents.playback.runtime import PlaybackAgent, resend_delays
 from agents.playback.tracker import TrackerOptions
 from agents.playback.wire import decode_track
+
+
+WAIT_S = 10.0  # a generous bound on any one wait (the machine may be loaded)
+
+
+class Heard(list):
+    """The payloads of a subscription, in order; ``changes`` is notified on each."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.changes = Changes()
+
+    def __call__(self, key: str, payload: bytes) -> None:
+        self.append(payload)
+        self.changes.notify()
 
 
 class FlakyBus(MemoryBus):
@@ -34,13 +50,14 @@ async def test_resender_counts_failed_sends_and_keeps_resending(monkeypatch):
     monkeypatch.setattr(runtime, "RESEND_MAX_S", 0.01)
     hub = MemoryHub()
     agent = PlaybackAgent(FlakyBus(hub, failures=3), "run", 4, 10, TrackerOptions())
-    got = []
-    MemoryBus(hub).subscribe(agent.play_keys.track(agent.unit), lambda key, payload: got.append(payload))
+    got = Heard()
+    MemoryBus(hub).subscribe(agent.play_keys.track(agent.unit), got)
     agent._played, agent._history = 7, [np.array([1.0, 2.0])]  # an epoch under way, x^(0) sent
-    task = asyncio.get_running_loop().create_task(agent._resender())
-    await asyncio.sleep(0.2)
-    assert not task.done()  # it survived the failed sends
-    task.cancel()
+    async with asyncio.TaskGroup() as tg:
+        task = tg.create_task(agent._resender())
+        await got.changes.wait_for(lambda: len(got) >= 2, WAIT_S)  # two sends got through after the failures
+        assert not task.done()  # it survived the failed sends
+        task.cancel()
     assert agent.counters["send_failed"] == 3 and agent.counters["sent"] >= 2
     m = decode_track(got[-1], sender="v4")
     assert m["epoch"] == 7 and m["iter"] == 0 and m["history"] is not None and m["heard"] is not None
@@ -50,36 +67,33 @@ def test_resend_delays_double_up_to_the_cap():
     assert list(islice(resend_delays(), 7)) == [0.1, 0.2, 0.4, 0.8, 1.6, 1.6, 1.6]
 
 
-async def _until(condition, timeout_s: float = 10.0) -> None:
-    async with asyncio.timeout(timeout_s):
-        while not condition():
-            await asyncio.sleep(0.001)
-
-
 @pytest.mark.asyncio
 async def test_resender_backs_off_while_nothing_new_goes_out_and_starts_over_after_a_new_iterate(monkeypatch):
     monkeypatch.setattr(runtime, "RESEND_S", 0.001)
     monkeypatch.setattr(runtime, "RESEND_MAX_S", 0.004)
     schedules = []  # the waits the re-sender took from each schedule it started
+    taken = Changes()  # notified as the re-sender takes each wait
 
     def recorded_delays():
         schedules.append([])
         for d in resend_delays():
             schedules[-1].append(d)
+            taken.notify()
             yield d
 
     monkeypatch.setattr(runtime, "resend_delays", recorded_delays)
     hub = MemoryHub()
     agent = PlaybackAgent(MemoryBus(hub), "run", 4, 10, TrackerOptions())
-    got = []
-    MemoryBus(hub).subscribe(agent.play_keys.track(agent.unit), lambda key, payload: got.append(payload))
+    got = Heard()
+    MemoryBus(hub).subscribe(agent.play_keys.track(agent.unit), got)
     agent._played, agent._history = 7, [np.array([1.0, 2.0])]
-    task = asyncio.get_running_loop().create_task(agent._resender())
-    await _until(lambda: len(got) >= 5)
-    assert len(schedules) == 1 and schedules[0][:5] == [0.001, 0.002, 0.004, 0.004, 0.004]
-    agent._publish(7, 1, np.array([1.5, 2.0]), final=False)
-    await _until(lambda: len(schedules) == 2)
-    task.cancel()
+    async with asyncio.TaskGroup() as tg:
+        task = tg.create_task(agent._resender())
+        await got.changes.wait_for(lambda: len(got) >= 5, WAIT_S)
+        assert len(schedules) == 1 and schedules[0][:5] == [0.001, 0.002, 0.004, 0.004, 0.004]
+        agent._publish(7, 1, np.array([1.5, 2.0]), final=False)
+        await taken.wait_for(lambda: len(schedules) == 2, WAIT_S)
+        task.cancel()
     assert decode_track(got[-1], sender="v4")["iter"] == 1 and schedules[1][0] == 0.001
 
 
