@@ -8,16 +8,16 @@ R = I); ``POINTING_MODEL`` the ones that need the one-PD receiver of Zhou et al.
 
 from __future__ import annotations
 
-from anchors.estimators.annealing import SimulatedAnnealing
+from anchors.estimators.pointing.annealing import SimulatedAnnealing
 from anchors.estimators.base import PoseEstimator
-from anchors.estimators.grid import GridSearch
-from anchors.estimators.pass_search import Pass
-from anchors.estimators.pso import ParticleSwarm
-from anchors.estimators.spo_baseline import NewtonRaphson, SpoBaseline
-from anchors.estimators.spo_dlt import SpoDlt
-from anchors.estimators.spo_gn import SpoGaussNewton
-from anchors.estimators.spo_ipm import SpoInteriorPoint
-from anchors.estimators.trilateration import Trilateration
+from anchors.estimators.pointing.grid import GridSearch
+from anchors.estimators.pointing.pass_search import Pass
+from anchors.estimators.pointing.pso import ParticleSwarm
+from anchors.estimators.spo.baseline import NewtonRaphson, SpoBaseline
+from anchors.estimators.spo.dlt import SpoDlt
+from anchors.estimators.spo.gauss_newton import SpoGaussNewton
+from anchors.estimators.spo.interior_point import SpoInteriorPoint
+from anchors.estimators.pointing.trilateration import Trilateration
 
 __all__ = ["POSE_ESTIMATORS", "ESTIMATES_ORIENTATION", "POINTING_MODEL", "make_pose_estimator"]
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem, Status
-from anchors.estimators.manifold_ls import cost
+from anchors.estimators.spo.manifold_ls import cost
 from anchors.estimators.pose_result import pose_result
 
 __all__ = ["Trilateration"]

@@ -26,9 +26,9 @@ import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem, Status
 from anchors.estimators.constraints import Interval, Optional
-from anchors.estimators.manifold_ls import cost, line_search, stacked_jacobian
+from anchors.estimators.spo.manifold_ls import cost, line_search, stacked_jacobian
 from anchors.estimators.pose_result import flag_degenerate, pose_result
-from anchors.estimators.spo_starts import keep_better, starts
+from anchors.estimators.spo.starts import keep_better, starts
 from channel.pose.receiver import retract
 
 __all__ = ["SpoInteriorPoint"]

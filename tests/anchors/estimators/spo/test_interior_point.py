@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from anchors.estimators.spo_ipm import SpoInteriorPoint
+from anchors.estimators.spo.interior_point import SpoInteriorPoint
 from channel.pose.receiver import pose_gains, rotation_errors
 from channel.pose.bounds import pose_crb
 from coordinator.studies.reproduce.papers.shen2020 import _problem, path_poses, receiver_model

@@ -13,9 +13,9 @@ import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem
 from anchors.estimators.constraints import Interval
-from anchors.estimators.manifold_ls import gauss_newton
+from anchors.estimators.spo.manifold_ls import gauss_newton
 from anchors.estimators.pose_result import flag_degenerate, pose_result
-from anchors.estimators.spo_dlt import centre_start
+from anchors.estimators.spo.dlt import centre_start
 
 __all__ = ["SpoBaseline", "NewtonRaphson"]
 

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from anchors.estimators.base import PoseProblem
-from anchors.estimators.spo_dlt import SpoDlt, centre_start
+from anchors.estimators.spo.dlt import SpoDlt, centre_start
 
 __all__ = ["starts", "keep_better"]
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem
 from anchors.estimators.constraints import Interval
-from anchors.estimators.pointing_search import check_problem, log_likelihood, pointing_estimate
+from anchors.estimators.pointing.search import check_problem, log_likelihood, pointing_estimate
 
 __all__ = ["GridSearch", "hemisphere_directions"]
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from anchors.estimators.annealing import SimulatedAnnealing
-from anchors.estimators.pass_search import Pass, acceptance_probability, detection_directions
-from anchors.estimators.pso import ParticleSwarm
+from anchors.estimators.pointing.annealing import SimulatedAnnealing
+from anchors.estimators.pointing.pass_search import Pass, acceptance_probability, detection_directions
+from anchors.estimators.pointing.pso import ParticleSwarm
 from coordinator.studies.reproduce.papers.zhou2018 import _model, _run
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from anchors.estimators.base import EstimateResult, PoseEstimator, PoseProblem
 from anchors.estimators.constraints import Interval
-from anchors.estimators.pointing_search import (
+from anchors.estimators.pointing.search import (
     check_problem,
     log_likelihood,
     pointing_estimate,

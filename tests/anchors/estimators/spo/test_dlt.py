@@ -7,7 +7,7 @@ from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation
 
 from anchors.estimators.base import Status
-from anchors.estimators.spo_dlt import SpoDlt, dlt_pose
+from anchors.estimators.spo.dlt import SpoDlt, dlt_pose
 from channel.pose.receiver import pose_gains
 
 
