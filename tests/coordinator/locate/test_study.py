@@ -29,7 +29,7 @@ def test_locate_writes_summary_recording_and_sweep_figure(repo_root, tmp_path):
 
 
 def test_locate_errors_match_a_direct_estimator_call(repo_root):
-    from anchors.estimators.spo_gn import SpoGaussNewton
+    from anchors.estimators.spo.gauss_newton import SpoGaussNewton
     from coordinator.locate.study import estimator_rng
     from coordinator.scenario.pose_problem import draw_pose_measurements, pose_setup
 
@@ -74,7 +74,7 @@ def test_bound_reports_the_pose_crb_for_an_unknown_orientation(repo_root, capsys
 
 
 def test_locate_interrupted_leaves_a_valid_partial_summary(repo_root, tmp_path, monkeypatch):
-    from anchors.estimators.spo_baseline import SpoBaseline
+    from anchors.estimators.spo.baseline import SpoBaseline
 
     calls = {"n": 0}
     original = SpoBaseline._estimate

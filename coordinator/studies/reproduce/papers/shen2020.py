@@ -18,10 +18,10 @@ from scipy.signal import find_peaks
 from scipy.spatial.transform import Rotation
 
 from anchors.estimators.base import PoseProblem
-from anchors.estimators.spo_baseline import SpoBaseline
-from anchors.estimators.spo_dlt import dlt_pose
-from anchors.estimators.spo_gn import SpoGaussNewton
-from anchors.estimators.spo_ipm import SpoInteriorPoint
+from anchors.estimators.spo.baseline import SpoBaseline
+from anchors.estimators.spo.dlt import dlt_pose
+from anchors.estimators.spo.gauss_newton import SpoGaussNewton
+from anchors.estimators.spo.interior_point import SpoInteriorPoint
 from channel.finite_differences import relative_jacobian_error
 from channel.pose.receiver import PoseModel, pose_gains, pose_jacobian, retract, rotation_errors
 from channel.pose.bounds import pose_crb

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from anchors.estimators.annealing import SimulatedAnnealing
+from anchors.estimators.pointing.annealing import SimulatedAnnealing
 from anchors.estimators.base import PoseProblem, Status
-from anchors.estimators.pass_search import Pass
-from anchors.estimators.pso import ParticleSwarm
-from anchors.estimators.spo_baseline import NewtonRaphson
-from anchors.estimators.trilateration import Trilateration
+from anchors.estimators.pointing.pass_search import Pass
+from anchors.estimators.pointing.pso import ParticleSwarm
+from anchors.estimators.spo.baseline import NewtonRaphson
+from anchors.estimators.pointing.trilateration import Trilateration
 from channel.finite_differences import central_differences
 from channel.pose.pointing import pointing_gains, pointing_jacobian
 from channel.pose.bounds import pointing_crb
