@@ -211,8 +211,9 @@ async def _drive(s: _Setup, faults: _Faults, sigint: asyncio.Event,
                  history: list[np.ndarray]) -> tuple[str, RoundsResult | None]:
     """The iterations, until the first of: they end, they fail, SIGINT, the wall-clock limit.
 
-    The iterations, the SIGINT watch and the pending restarts share one group, so whichever ends
-    first cancels the others. Returns the stop reason and, if the iterations ended, their rounds.
+    The iterations (the group's body), the SIGINT watch and the pending restarts share one group,
+    so whichever ends first cancels the others. Returns the stop reason and, if the iterations
+    ended, their rounds.
     """
     reason, rounds = "timeout", None
     try:
@@ -220,8 +221,8 @@ async def _drive(s: _Setup, faults: _Faults, sigint: asyncio.Event,
             try:
                 async with asyncio.TaskGroup() as tg:
                     faults.group = tg
-                    tg.create_task(_iterate(s, faults, history))
                     tg.create_task(_stop_on(sigint, "interrupted"))
+                    await _iterate(s, faults, history)  # in the body: it always ends the group by raising
             except* _Stop as group:
                 stop = group.exceptions[0]
                 reason, rounds = stop.reason, stop.rounds

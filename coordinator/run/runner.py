@@ -1,6 +1,7 @@
 """One local run of a scenario: draw measurements, initialise, estimate, bound, score.
 
 Orchestration only: the physics lives in channel/, the algorithms in agents/ and anchors/.
+Equation and algorithm numbers are those of M. F. Keskin, PhD thesis, Bilkent University, 2018.
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ def _run_projections(algorithm: str) -> Callable[[Problem], EstimateResult]:
 
 
 def _run_mle(p: Problem) -> EstimateResult:
-    """The centralised multistart MLE of eq. 5.9 (the baseline of M. F. Keskin, PhD thesis, Bilkent 2018)."""
+    """The centralised multistart MLE of eq. 5.9 (the thesis' baseline)."""
     sc = p.scenario
     network = sc.network()
     sigma = sc.noise_model().sigma_w(link_gains(network, sc.truth))
