@@ -12,7 +12,7 @@ import zenoh
 from numpy.testing import assert_allclose
 
 from agents.net.bus import zenoh_config
-from agents.net.wire import Keys
+from agents.net.wire import Keys, WireError, decode_est
 from coordinator.scenario.shipped import DEFAULT_SCENARIO
 from coordinator.distributed.launch import LaunchOptions, free_loopback_endpoint, run_distributed
 from coordinator.run.runner import run_local
@@ -20,6 +20,7 @@ from coordinator.scenario.model import load_scenario, scenario_from_dict
 
 N_PAYLOADS = 10_000
 RUN = "fuzz"
+FLUSH_KEY = "vlpnet-test/fuzz/flushed"  # outside every run's keys
 
 
 def _malformed(rng: np.random.Generator, n: int, key_kind: str) -> bytes:
@@ -47,6 +48,34 @@ def _malformed(rng: np.random.Generator, n: int, key_kind: str) -> bytes:
     return kinds[n % len(kinds)]()
 
 
+def _open(ep: str) -> zenoh.Session:
+    """A client session of the run's hub; the hub, in the runner's thread, says nothing when it listens."""
+    deadline = time.monotonic() + 120
+    while True:
+        try:
+            return zenoh.open(zenoh_config(mode="client", connect=[ep]))
+        except zenoh.ZError:
+            assert time.monotonic() < deadline, "could not reach the run's hub"
+            time.sleep(0.5)
+
+
+def _on_iterating(units: set[str], event: threading.Event):
+    """A subscriber callback that sets event once every unit has published an iteration >= 1."""
+    waiting = set(units)
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        try:
+            m = decode_est(sample.payload.to_bytes())
+        except WireError:
+            return
+        if m["iter"] >= 1:
+            waiting.discard(m["unit"])
+            if not waiting:
+                event.set()
+
+    return on_sample
+
+
 def test_fuzzed_payloads_are_counted_and_change_nothing():
     sc = load_scenario(DEFAULT_SCENARIO)
     raw = copy.deepcopy(sc.raw)
@@ -60,31 +89,30 @@ def test_fuzzed_payloads_are_counted_and_change_nothing():
     keys, rng = Keys(RUN), np.random.default_rng(2024)
     targets = [("est", "V1"), ("est", "V2"), ("meas", "V1"), ("meas", "V2"), ("est", "V9")]
     sent = {t: 0 for t in targets}
-    session = None
-    for _ in range(240):  # the hub may not listen yet
-        try:
-            session = zenoh.open(zenoh_config(mode="client", connect=[ep]))
-            break
-        except zenoh.ZError:
-            time.sleep(0.5)
-    assert session is not None, "could not reach the run's hub"
+    session, probe = _open(ep), _open(ep)
     try:
-        started = threading.Event()
-        sub = session.declare_subscriber(keys.est("V2"), lambda s: started.set())
-        assert started.wait(120), "the run never started"
-        time.sleep(0.2)  # iteration >= 1: every agent has subscribed to its neighbours
+        iterating, flushed = threading.Event(), threading.Event()
+        sub = session.declare_subscriber(keys.est(), _on_iterating({"V1", "V2"}, iterating))
+        flush_sub = probe.declare_subscriber(FLUSH_KEY, lambda s: flushed.set())
+        # iteration >= 1 of both units: every agent has subscribed to its neighbours and its measurements
+        assert iterating.wait(120), "the run never started"
         pubs = {t: session.declare_publisher(keys.est(t[1]) if t[0] == "est" else keys.meas(t[1]),
                                              congestion_control=zenoh.CongestionControl.BLOCK) for t in targets}
         for n in range(N_PAYLOADS):
             t = targets[n % len(targets)]
             pubs[t].put(_malformed(rng, n // len(targets), t[0]))
             sent[t] += 1
-        time.sleep(2.0)  # closing a session drops what it has not flushed yet: let the hub deliver it all
+        # closing a session drops what it has not flushed yet: a marker sent after the payloads, in the
+        # same priority lane, reaches the probe through the hub only once the hub has had them all
+        session.put(FLUSH_KEY, b"", congestion_control=zenoh.CongestionControl.BLOCK)
+        assert flushed.wait(60), "the hub never passed the payloads on"
         sub.undeclare()
+        flush_sub.undeclare()
         for p in pubs.values():
             p.undeclare()
     finally:
         session.close()
+        probe.close()
     runner.join(300)
     dist = out["d"]
     assert sum(sent.values()) == N_PAYLOADS

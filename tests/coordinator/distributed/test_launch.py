@@ -4,14 +4,13 @@ loopback-only sockets, impairments and faults."""
 import asyncio
 import copy
 import threading
-import time
 
 import numpy as np
 import psutil
 import pytest
 from numpy.testing import assert_allclose
 
-from agents.net.bus import ZenohBus, zenoh_config
+from agents.net.bus import open_zenoh_bus, zenoh_config
 from agents.net.wire import Keys, encode_est, encode_stop
 from coordinator.scenario.shipped import DEFAULT_SCENARIO
 from coordinator.distributed.launch import LaunchOptions, free_loopback_endpoint, run_distributed
@@ -61,9 +60,10 @@ class _SocketWatcher(threading.Thread):
         self.seen, self.done = set(), threading.Event()
 
     def run(self):
-        while not self.done.is_set():
+        while True:  # sockets announce nothing: sample them until told to stop
             self.seen |= _listening_addresses(psutil.Process().pid)
-            time.sleep(0.05)
+            if self.done.wait(0.05):
+                return
 
 
 @pytest.mark.parametrize("schedule", ["synchronous", "sequential"])
@@ -114,12 +114,15 @@ def test_two_concurrent_runs_do_not_see_each_other():
     for t in threads:
         t.start()
     stranger_keys, sent = Keys("someone-else"), 0
-    time.sleep(0.5)
 
     async def stranger():
         nonlocal sent
-        bus = ZenohBus(zenoh_config(mode="client", connect=[ep]))
+        bus = await open_zenoh_bus(lambda: zenoh_config(mode="client", connect=[ep]), wait_s=120)
         try:
+            running = asyncio.Event()  # run A's coordinator token: its hub is up and the run under way
+            bus.watch("vlpnet/*/alive/coordinator/*", lambda key, alive: alive and running.set())
+            async with asyncio.timeout(120):
+                await running.wait()
             for i in range(200):
                 for unit in ("V1", "V2"):
                     bus.publish(stranger_keys.est(unit), encode_est(unit, i, i, [0.0, 0.0, 1.0]))
