@@ -2,8 +2,9 @@
 
 The thesis puts each unit "at the position of the closest LED on the ceiling which is connected
 to the corresponding VLC unit". Closeness needs the true position, so ``closest_connected_led``
-is an oracle, kept to reproduce the thesis. [choice, spec §4.4] A tie (VLC 1 is equidistant from
-LED 1 and LED 2) goes to the stronger noiseless received power, which picks LED 1 for VLC 1.
+is an oracle, kept to reproduce the thesis. [vlpnet's choice: Sec. 5.5.2 does not break ties] A
+tie (VLC 1 is equidistant from LED 1 and LED 2) goes to the stronger noiseless received power,
+which picks LED 1 for VLC 1.
 ``strongest_led`` is what a real unit can do: start under the ceiling LED it receives best.
 
 Only (x, y) of the LED are used; in 3-D runs [choice] the initial height is half the room height,

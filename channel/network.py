@@ -6,7 +6,7 @@ ceiling LED l sits at y_l with normal n~_{T,l}. Every transmitter is an *emitter
 first and have ``emitter_unit == -1`` (their offset is their world position), unit LEDs follow
 and carry the index of the unit they ride on. A *link* is an ordered pair (PD, emitter).
 
-Shapes use the axis names of STYLE.md: ``units``, ``pds``, ``leds`` (emitters here), ``links``.
+Shapes use vlpnet's axis names: ``units``, ``pds``, ``leds`` (emitters here), ``links``.
 Offsets and normals are in the world frame; the ground truth positions are not part of the
 network (only the medium knows them).
 """

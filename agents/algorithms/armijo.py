@@ -2,7 +2,7 @@
 
 Returns lambda * xi^m with m the smallest integer >= 0 such that, for *every* function f_i in the
 set, f_i(G_{f_i}^{lambda xi^m}(x)) <= f_i(x) (1 - beta lambda xi^m): each function is tested with
-its own projector step (spec §4.1). Functions with f_i(x) <= 0 or x outside Omega_{f_i} are left
+its own projector step, as Alg. 3 is written. Functions with f_i(x) <= 0 or x outside Omega_{f_i} are left
 out (their G is the identity and the test holds trivially). lambda is the previous step size, so
 every step-size sequence is nonincreasing. [choice] m is capped at 40 (never reached in the
 thesis network).

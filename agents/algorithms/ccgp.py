@@ -8,8 +8,9 @@ One update of unit j from its local view (x~ = P_Gamma_j(x_j^(n)), functions at 
     x_j^(n+1) = th_nc G_{g_nc}^{lambda_nc}(x~) + th_c G_{g_c}^{lambda_c}(x~)        (eq. 5.52)
 
 The argmax runs over function values, negative ones included (ties -> first); a winner <= 0 has
-G = identity. [choice, spec §4.2] th_nc = th_c = 1/2 when the unit has both kinds of functions,
-1 for the only kind it has (so non-cooperative runs use x^(n+1) = G_nc(x~)).
+G = identity. [vlpnet's choice: eq. 5.52 leaves the weights open, so equal ones] th_nc = th_c = 1/2
+when the unit has both kinds of functions, 1 for the only kind it has (so non-cooperative runs use
+x^(n+1) = G_nc(x~)).
 """
 
 from __future__ import annotations

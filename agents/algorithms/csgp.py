@@ -8,7 +8,7 @@ One update of unit j from its local view (x~ = P_Gamma_j(x_j^(n)), functions at 
 
 G_f is the identity when f(x~) <= 0 or f is not in S_j, so the update is
 x~ - (lambda_j / N_j) sum_active f+ grad f / ||grad f||^2. N_j counts all of unit j's functions
-over all links, active or not [choice, spec §4.3: equal weights].
+over all links, active or not [vlpnet's choice: eq. 5.57 leaves the weights open, so equal ones].
 """
 
 from __future__ import annotations

@@ -51,7 +51,7 @@ class RefineOptions:
     backtracks: int = 10  # step halvings before a Gauss-Newton step is given up
     max_rounds: int = 150  # rounds over all units
     delta: float = 1e-12  # m^2, stop when sum_j ||x_j^(r+1) - x_j^(r)||^2 < delta
-    schedule: Literal["sequential", "synchronous"] = "sequential"  # as in the engine (spec §4.5)
+    schedule: Literal["sequential", "synchronous"] = "sequential"  # as in the engine (thesis Remark 2)
     grid_step_m: float | None = 0.25  # first round: start from the best point of a grid of this pitch (None: off)
     neighbour_uncertainty: bool = False  # inflate cooperative links by the neighbours' covariances
     guard: GuardOptions = GuardOptions()

@@ -15,7 +15,8 @@ from the unit's own measurements and its neighbours' broadcasts, never from the 
    covariance, eq. 5.11 form), the linearised model misses every link's power by at most
    max_nonlinearity noise stds, |alpha(x + delta) - alpha(x) - grad^T delta| / s_f. Where this
    fails, the likelihood is too curved over the unit's own uncertainty for its local maximum to be
-   trusted (low SNR), and CSGP's projections are the better estimate (spec §7).
+   trusted (low SNR), and CSGP's projections are the better estimate (thesis Fig. 5.5: there they
+   beat the MLE).
 
 Otherwise the unit keeps mu. A plain distance trust region around mu was tried and dropped: at
 high SNR CSGP's bias reaches 9 CRLBs (10 W, seed 1), so any such radius refuses good refinements. Shapes: (trials, rows, ...) as in agents/algorithms/refine.py.

@@ -1,11 +1,11 @@
 """What one agent is told about itself: its hardware, its neighbours' LEDs and the run parameters.
 
-An agent never reads the scenario file (STYLE.md §5). The coordinator derives an ``AgentSpec``
-per unit from the scenario (the ``hears`` entries are the dataflow) and sends it on
-``ctl/spec/<unit>``; the anchors' geometry arrives from their beacons. ``local_network`` turns the
-spec plus the beacons into a ``Network`` of just this unit and its neighbours, with the unit's
-links in the global link order, so that ``build_sets`` gives this unit's row exactly as the
-in-process engine does.
+An agent never reads the scenario file [vlpnet's choice: it is told only what a real unit could
+be told]. The coordinator derives an ``AgentSpec`` per unit from the scenario (the ``hears``
+entries are the dataflow) and sends it on ``ctl/spec/<unit>``; the anchors' geometry arrives from
+their beacons. ``local_network`` turns the spec plus the beacons into a ``Network`` of just this
+unit and its neighbours, with the unit's links in the global link order, so that ``build_sets``
+gives this unit's row exactly as the in-process engine does.
 """
 
 from __future__ import annotations

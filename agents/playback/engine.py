@@ -14,10 +14,10 @@ the epoch's network and draws the measurements. It hands an ``EpochInput`` to a
    measurements with its neighbours' latest broadcast estimates; links of neighbours without an
    estimate are left out.
 
-``LocalPlaybackEngine`` runs all agents in one process, batched over the vehicles. A Zenoh engine
-implements the same two methods with one asyncio agent per vehicle (issue 3): ``step_epoch``
-publishes the measurements, waits for each running agent's estimate of that epoch, and starts and
-stops agents as vehicles enter and leave (liveliness tokens show both).
+``LocalPlaybackEngine`` runs all agents in one process, batched over the vehicles. The Zenoh engine
+(``coordinator.playback.zenoh_engine``) implements the same two methods with one asyncio agent per
+vehicle: ``step_epoch`` publishes the measurements, waits for each running agent's estimate of
+that epoch, and starts and stops agents as vehicles enter and leave (liveliness tokens show both).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Wire messages of the vehicular playback over Zenoh (issue 6), next to ``agents.net.wire``.
+"""Wire messages of the vehicular playback over Zenoh (docs/playback.md), next to ``agents.net.wire``.
 
 Keys (under ``vlpnet/<run>/``, vehicles named ``v<index>`` so that any trace id is a valid chunk):
 

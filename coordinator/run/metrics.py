@@ -1,6 +1,6 @@
 """Error statistics of a run: RMSE, mean, median and p90 of the position error, per unit and overall.
 
-rmse_m = sqrt(mean over trials and units of ||estimate - true||^2) (DESIGN.md: summary.json);
+rmse_m = sqrt(mean over trials and units of ||estimate - true||^2) (summary.json, README "Outputs");
 errors are measured over the estimated coordinates (x, y in 2-D runs with known heights).
 """
 

@@ -33,7 +33,7 @@ def _finite_or_none(v: float) -> float | None:
 
 
 def summary_dict(outcome: RunOutcome, *, engine: str = "local", messages: dict[str, int] | None = None) -> dict[str, Any]:
-    """The summary.json contract of DESIGN.md, plus error statistics and the bounds of both modes."""
+    """The summary.json contract of the README ("Outputs"), with error statistics and both modes' bounds."""
     sc, r = outcome.scenario, outcome.result
     truth = sc.truth
     dim = r.x.shape[-1]
