@@ -137,7 +137,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
           err < 1e-6 and rank == 5 and null > 1 - 1e-6)
     setup = pose_setup(load_scenario(SCENARIO))
     b20 = pointing_crb(model, setup.r_true, setup.R_true[:, 2], setup.problem.sigma_w, setup.problem.observed)
-    claim("Sec. V (spec R4)", "CRB at UE (4.5, 4.5, 1), u = e_z, 20 dB, 81 LEDs (i.i.d. noise, sigma^2 = mean h^2/gamma)",
+    claim("Sec. V", "CRB at UE (4.5, 4.5, 1), u = e_z, 20 dB, 81 LEDs (i.i.d. noise, sigma^2 = mean h^2/gamma)",
           "reference prototype: 0.144 m / 0.113", f"{b20.position_m:.3f} m / {b20.orientation:.3f}",
           abs(b20.position_m / 0.144 - 1) < 0.02 and abs(b20.orientation / 0.113 - 1) < 0.02)
     far = replace(model, led_position=setup.r_true + 2.0 * (model.led_position - setup.r_true))

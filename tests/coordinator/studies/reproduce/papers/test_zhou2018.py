@@ -20,7 +20,7 @@ def test_claims_quick_smoke(tmp_path, monkeypatch):
     monkeypatch.setitem(zhou2018._SIZES, True, {"trials": 2, "snr": (10.0, 40.0), "snr_trials": 2})
     found = zhou2018.claims(quick=True, out_dir=tmp_path, progress=None)
     assert found and all(isinstance(c, Claim) and c.paper == "zhou2018" for c in found)
-    exact = [c for c in found if c.figure in ("Sec. II, eq. 3", "Prop. 1, eqs. 36-44", "Sec. V (spec R4)", "Thms. 3-4")]
+    exact = [c for c in found if c.figure in ("Sec. II, eq. 3", "Prop. 1, eqs. 36-44", "Sec. V", "Thms. 3-4")]
     assert len(exact) == 4 and all(c.holds for c in exact)
     assert (tmp_path / "figures" / "zhou2018_fig4_convergence.png").exists() and (tmp_path / "figures" / "zhou2018_fig8_snr.png").exists()
 
