@@ -13,7 +13,7 @@ from coordinator.scenario.shipped import SCENARIOS_DIR
 
 @pytest.fixture
 def rng() -> np.random.Generator:
-    """A fresh, fixed-seed generator for each test (STYLE.md §6: no global seeding)."""
+    """A fresh, fixed-seed generator for each test (vlpnet seeds no global generator)."""
     return np.random.default_rng(12345)
 
 

@@ -12,7 +12,7 @@ from channel.vehicular.vehicles import Fleet, standard_vehicle
 
 @pytest.fixture
 def init_2d() -> np.ndarray:
-    """(units, 2) m start of every run: the closest connected ceiling LED, (1, 1) and (9, 9) (spec §4.4)."""
+    """(units, 2) m start of every run: the closest connected ceiling LED, (1, 1) and (9, 9) (thesis Sec. 5.5.2)."""
     return np.array([[1.0, 1.0], [9.0, 9.0]])
 
 

@@ -60,7 +60,7 @@ def _halfspaces(rng, trials, n_halfspaces, centre):
     degrees apart. Cyclic projections converge at the rate cos^2(angle) per sweep, so 100
     sweeps reduce the distance by at least 0.75^100 ~ 3e-13. (Nearly opposite normals, i.e. a
     wedge only a few degrees wide, converge much more slowly: with unrestricted random normals
-    we measured points left 0.77 m outside after the 100 sweeps of the spec's [choice].)
+    we measured points left 0.77 m outside after vlpnet's choice of at most 100 sweeps.)
     """
     base = rng.uniform(0, 2 * np.pi, (trials, 1))
     if n_halfspaces == 2:
@@ -125,8 +125,8 @@ def test_project_halfspaces_ignores_missing_halfspaces(rng):
 
 
 def test_project_halfspaces_thesis_gamma_covers_room_except_one_corner(thesis_network, truth):
-    # Spec §4.1: Gamma_1 is the whole room; Gamma_2 covers 99.5% of it, only the corner near
-    # (10, 10) is cut off, by the LED 3 halfspace. Measured fraction on a 401^2 grid: 0.99548.
+    # Thesis Sec. 5.5 network: Gamma_1 is the whole room; Gamma_2 covers 99.5% of it, only the
+    # corner near (10, 10) is cut off, by the LED 3 halfspace. Measured fraction on a 401^2 grid: 0.99548.
     net = thesis_network()
     sets = build_sets(net, link_gains(net, truth)[None], heights=truth[:, 2])
     xs = np.linspace(0, 10, 401)

@@ -14,12 +14,12 @@ from channel.measurements import draw_measurements
 from channel.network import Network
 from channel.noise import GaussianNoise
 
-TRUTH = np.array([[2.0, 5.0, 1.0], [6.0, 6.0, 1.5]])  # spec §5, m
-SIGMA_W = 1.336e-8  # spec §6, W
+TRUTH = np.array([[2.0, 5.0, 1.0], [6.0, 6.0, 1.5]])  # thesis Sec. 5.5, m
+SIGMA_W = 1.336e-8  # W, calibrated against the thesis's Fig. 5.3 CRLB gains
 
 
 def thesis_network(ceiling_power_w: float) -> Network:
-    """Thesis Fig. 5.2 network (spec §5): 4 ceiling LEDs, 2 units, 6 ceiling + 2 cooperative links."""
+    """Thesis Fig. 5.2 network (Sec. 5.5): 4 ceiling LEDs, 2 units, 6 ceiling + 2 cooperative links."""
     s = lambda *v: np.array(v, float)  # noqa: E731
     return Network(
         unit_ids=("V1", "V2"),
@@ -53,7 +53,7 @@ def _sigma(network: Network) -> np.ndarray:
 
 
 def _rmse_2d(x: np.ndarray) -> float:
-    """sqrt of the mean over trials and units of ||x_hat - x||^2 (spec §7)."""
+    """sqrt of the mean over trials and units of ||x_hat - x||^2 (as rmse_m in summary.json)."""
     return float(np.sqrt(np.mean(np.sum((x - TRUTH[:, :2]) ** 2, axis=-1))))
 
 
@@ -177,16 +177,16 @@ def _coop_rmse_and_crlb(trials: int, n_starts: int, rng: np.random.Generator) ->
 
 def test_mle_cooperative_rmse_near_crlb_quick(rng):
     # 30 trials x 2 units = 60 squared errors: their mean scatters by ~15%, the RMSE by ~8%,
-    # and the MLE at 10 W sits ~3% above the CRLB (spec §7), so 1.6x is a >5-sigma bound that still
-    # catches a wrong Jacobian, weighting or lost global minimum. 20 starts keep it quick; at 10 W the
-    # global basin is wide.
+    # and the MLE at 10 W sits ~3% above the CRLB (reference prototype), so 1.6x is a >5-sigma
+    # bound that still catches a wrong Jacobian, weighting or lost global minimum. 20 starts keep
+    # it quick; at 10 W the global basin is wide.
     rmse, crlb = _coop_rmse_and_crlb(trials=30, n_starts=20, rng=rng)
-    assert crlb == pytest.approx(0.0122, abs=5e-4)  # spec §7
+    assert crlb == pytest.approx(0.0122, abs=5e-4)  # reference prototype
     assert rmse < 1.6 * crlb
 
 
 @pytest.mark.slow
 def test_mle_cooperative_rmse_near_crlb(rng):
-    # spec §7 at 10 W: MLE c 0.0126 m vs 2-D CRLB c 0.0122 m, 200 trials, 100 starts
+    # Reference prototype at 10 W: MLE c 0.0126 m vs 2-D CRLB c 0.0122 m, 200 trials, 100 starts
     rmse, crlb = _coop_rmse_and_crlb(trials=200, n_starts=100, rng=rng)
     assert rmse < 1.25 * crlb

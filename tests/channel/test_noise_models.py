@@ -55,7 +55,7 @@ def test_shot_thermal_default_matches_calibrated_sigma():
     assert model.current_variance_a2(np.array(0.0)) / no_thermal - 1 < 1e-4
 
 
-def test_shot_thermal_komine_bandwidth_gives_spec_sigma():
+def test_shot_thermal_komine_bandwidth_gives_a_sigma_of_0_68_microwatt():
     """Komine's B = 100 MHz gives sigma_P = sigma_I / R_p = 6.8e-7 W."""
     assert_allclose(ShotThermalNoise(bandwidth_hz=100e6).sigma_w(np.array([0.0])), 6.8e-7, rtol=1e-2)
 

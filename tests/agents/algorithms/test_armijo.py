@@ -1,4 +1,4 @@
-"""Specification of Alg. 3, the Armijo-like step-size rule (eqs. 5.53, 5.58; spec §4.1).
+"""Specification of Alg. 3, the Armijo-like step-size rule (thesis eqs. 5.53, 5.58).
 
 J({f_i}, lambda, beta, xi, x) = lambda xi^m with m >= 0 the smallest integer such that
 f_i(G_{f_i}^{lambda xi^m}(x)) <= f_i(x) (1 - beta lambda xi^m) for every active f_i, each f_i
@@ -129,7 +129,7 @@ def test_armijo_step_size_without_active_functions_keeps_lambda():
 
 def test_armijo_step_size_caps_backtracks_at_max():
     # A function that never decreases: every trial step lambda xi^m, m = 0..40, fails. The rule is
-    # capped at m = 40 [choice, spec §4.1] and returns the last step it tried, lambda xi^40.
+    # capped at m = 40 [vlpnet's choice] and returns the last step it tried, lambda xi^40.
     fs = _FunctionSet(lambda p: np.ones(p.shape[:-1]))
     lam, evals = _step(fs, X0, GRAD_LIN, [[1.0]])
     assert evals[0, 0] == MAX_BACKTRACKS + 1

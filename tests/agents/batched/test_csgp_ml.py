@@ -34,7 +34,7 @@ def test_csgp_ml_quick_not_worse_than_csgp_and_near_crlb(at_power, power_w, coop
 @pytest.mark.parametrize("seed", [1, 2])
 @pytest.mark.parametrize("cooperative", [True, False])
 def test_csgp_ml_goal_over_the_thesis_sweep(at_power, cooperative, seed):
-    """Issue 4 item 5 against CSGP and the CRLB, 200 trials per point (the MLE side: docs/csgp-ml.md)."""
+    """The goal of docs/csgp-ml.md against CSGP and the CRLB, 200 trials per point (MLE side: there)."""
     for power_w in POWERS_W:
         ml, csgp, crlb = _point(at_power(power_w), cooperative, trials=200, seed=seed)
         assert ml <= 1.05 * csgp, (power_w, ml, csgp)

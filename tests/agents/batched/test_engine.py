@@ -1,4 +1,6 @@
-"""Specification of the batched CCGP / CSGP engine (Algs. 4-5, spec §4, reference numbers §7).
+"""Specification of the batched CCGP / CSGP engine (thesis Algs. 4-5, eqs. 5.40-5.59).
+
+Reference numbers are the reference prototype's (docs/architecture.md), not the thesis's.
 
 Statistical bounds were set after measuring several seeds; the measured values are in comments.
 """
@@ -42,8 +44,9 @@ def _rmse(x, truth):
 @pytest.mark.parametrize("cooperative", [False, True])
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 def test_engine_noiseless_converges_to_truth(thesis_network, truth, init_2d, algorithm, cooperative):
-    # Spec §9 target 3. With delta = 1e-14 the runs stop after 186 (CSGP nc) to 856 (CSGP c)
-    # iterations with errors <= 8e-6 m; the default delta = 1e-10 leaves CSGP c at 7.7e-4 m.
+    # Noiseless sets are consistent, so both converge to the truth (thesis Props. 1-4). With
+    # delta = 1e-14 the runs stop after 186 (CSGP nc) to 856 (CSGP c) iterations with errors
+    # <= 8e-6 m; the default delta = 1e-10 leaves CSGP c at 7.7e-4 m.
     net = thesis_network()
     meas = link_gains(net, truth)[None]
     r = _run(net, meas, truth, init_2d, cooperative=cooperative, algorithm=algorithm, delta=1e-14, max_iterations=5000)
@@ -68,7 +71,7 @@ def test_engine_noiseless_error_shrinks_with_more_iterations(thesis_network, tru
 
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 def test_engine_synchronous_schedule_noiseless_converges_to_truth(thesis_network, truth, init_2d, algorithm):
-    # Jacobi updates (every unit from the iteration-n estimates, spec §4.5) converge as well:
+    # Jacobi updates (every unit from the iteration-n estimates, thesis Remark 2) converge as well:
     # measured 792 (CSGP) / 222 (CCGP) iterations, errors <= 8e-6 m.
     net = thesis_network()
     meas = link_gains(net, truth)[None]
@@ -93,7 +96,7 @@ def test_engine_schedules_agree_without_cooperation(thesis_network, truth, init_
 def test_engine_sequential_schedule_uses_the_new_estimates_of_earlier_units(
     thesis_network, truth, init_2d, sigma_w, algorithm
 ):
-    # Spec §4.2/§4.5: in iteration n unit j sees x_i^(n+1) for i < j (Gauss-Seidel); in the
+    # Algs. 4-5 and Remark 2: in iteration n unit j sees x_i^(n+1) for i < j (Gauss-Seidel); in the
     # synchronous schedule every unit sees x^(n). One engine iteration is rebuilt from the step
     # function of the algorithm with exactly those positions.
     net = thesis_network(0.3)
@@ -162,8 +165,8 @@ def _window(res, start):
 
 def test_engine_ccgp_residual_decays_under_subtractive_exponential_noise(thesis_network, truth, init_2d, sigma_w):
     # Consistent case (P^ <= alpha): no limit cycle. Measured at 1 W, nc, seeds 0-5: mean over
-    # iterations 201-300 4.3e-4 - 6.3e-4, last 2.2e-4 - 3.9e-4 (spec §7: ~4e-4), and the
-    # 50-iteration window means fall by 0.36-0.41x from iterations 151-200 to 251-300.
+    # iterations 201-300 4.3e-4 - 6.3e-4, last 2.2e-4 - 3.9e-4 (reference prototype: ~4e-4), and
+    # the 50-iteration window means fall by 0.36-0.41x from iterations 151-200 to 251-300.
     res = _residuals(thesis_network, truth, init_2d, sigma_w, ExponentialNoise, 1.0, cooperative=False)
     assert res[200:].mean() < 1e-3
     assert res[-1] < 1e-3
@@ -174,8 +177,8 @@ def test_engine_ccgp_residual_decays_under_subtractive_exponential_noise(thesis_
 def test_engine_ccgp_cooperative_residual_decays_under_subtractive_exponential_noise(
     thesis_network, truth, init_2d, sigma_w
 ):
-    # Measured at 1 W, c, seeds 0-5: tail mean 1.4e-5 - 4.0e-5 (spec §7: 4e-6 to 9e-5). Already
-    # small by iteration 100 and locally jagged, so only the level is asserted.
+    # Measured at 1 W, c, seeds 0-5: tail mean 1.4e-5 - 4.0e-5 (reference prototype: 4e-6 to
+    # 9e-5). Already small by iteration 100 and locally jagged, so only the level is asserted.
     res = _residuals(thesis_network, truth, init_2d, sigma_w, ExponentialNoise, 1.0, cooperative=True)
     assert res[200:].mean() < 1e-3
     assert res[200:].mean() < 1e-2 * res[:10].mean()
@@ -183,9 +186,9 @@ def test_engine_ccgp_cooperative_residual_decays_under_subtractive_exponential_n
 
 @pytest.mark.parametrize("cooperative, plateau", [(False, 4.4e-2), (True, 9.5e-2)])
 def test_engine_ccgp_residual_plateaus_under_gaussian_noise(thesis_network, truth, init_2d, sigma_w, cooperative, plateau):
-    # Inconsistent sets: CCGP limit-cycles (spec §4.7, footnote 8). Measured at 100 mW, seeds 0-5:
-    # tail mean (iterations 201-300) nc 3.8e-2 - 6.0e-2, c 8.4e-2 - 1.06e-1 (spec §7: 4.4e-2 and
-    # 9.5e-2); window means from 151-200 to 251-300 change by less than 1%.
+    # Inconsistent sets: CCGP limit-cycles (thesis footnote 8). Measured at 100 mW, seeds 0-5:
+    # tail mean (iterations 201-300) nc 3.8e-2 - 6.0e-2, c 8.4e-2 - 1.06e-1 (reference prototype:
+    # 4.4e-2 and 9.5e-2); window means from 151-200 to 251-300 change by less than 1%.
     res = _residuals(thesis_network, truth, init_2d, sigma_w, GaussianNoise, 0.1, cooperative=cooperative)
     tail = res[200:].mean()
     assert tail > 1e-2
@@ -209,14 +212,14 @@ def _rmse_table(thesis_network, truth, init_2d, sigma_w, trials, seed):
 
 @pytest.mark.slow
 def test_engine_cooperation_lowers_rmse_at_100mw(thesis_network, truth, init_2d, sigma_w):
-    # Spec §9 target 5 (thesis: ~60 cm for CSGP, ~70 cm for CCGP; prototype 60 / 78 cm).
+    # Thesis Fig. 5.5 at 100 mW: ~60 cm gain for CSGP, ~70 cm for CCGP (prototype 60 / 78 cm).
     # Measured with 200 trials, seeds 0-11: CSGP gain 0.54-0.75 m (mean 0.63), CCGP gain
     # 0.61-0.80 m (mean 0.71); seed 0: CSGP 1.675 -> 1.110, CCGP 1.813 -> 1.126.
     rmse = _rmse_table(thesis_network, truth, init_2d, sigma_w, trials=200, seed=0)
     assert rmse["csgp", False] - rmse["csgp", True] >= 0.4
     assert rmse["ccgp", False] - rmse["ccgp", True] >= 0.5
-    # and the levels reproduce spec §7 (1.775 / 1.172 / 1.901 / 1.126) within 15%: over seeds 0-11
-    # they were 7-11% low at worst.
+    # and the levels reproduce the reference prototype's (1.775 / 1.172 / 1.901 / 1.126) within
+    # 15%: over seeds 0-11 they were 7-11% low at worst.
     reference = {("csgp", False): 1.775, ("csgp", True): 1.172, ("ccgp", False): 1.901, ("ccgp", True): 1.126}
     for key, ref in reference.items():
         assert rmse[key] == pytest.approx(ref, rel=0.15), key

@@ -27,7 +27,7 @@ def test_pose_crb_blocks_equal_schur_complements(shen_setup):
     assert_allclose(bound.orientation, np.sqrt(np.trace(crb_u)), rtol=1e-8)
 
 
-def test_pose_crb_matches_spec_value_at_the_path_start(shen_setup):
+def test_pose_crb_at_the_path_start_is_near_the_prototype_path_mean(shen_setup):
     # reference prototype: path-mean 0.123 m / 9.25 deg at 20 dB; the path start is a mid value
     p = shen_setup.problem
     bound = pose_crb(p.model, shen_setup.r_true, shen_setup.R_true, p.sigma_w, p.observed)

@@ -1,4 +1,4 @@
-"""The CLI contract of DESIGN.md: `vlpnet run` and `vlpnet bound` on the thesis network."""
+"""The CLI contract of the README: `vlpnet run` and `vlpnet bound` on the thesis network."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Playback acceptance on the shipped highway scenario (issue 6) and the medium's invariants."""
+"""Playback acceptance on the shipped highway scenario (docs/playback.md) and the medium's invariants."""
 
 from pathlib import Path
 
@@ -65,7 +65,7 @@ def test_playback_vehicles_enter_and_leave_with_the_trace(highway):
 
 @pytest.mark.slow
 def test_playback_highway_acceptance(highway):
-    """Issue 6: coop median below non-coop; every vehicle within 5x its CRLB on >= 90% of its fixes."""
+    """docs/playback.md's claims: coop median below non-coop; every vehicle within 5x its CRLB on >= 90% of its fixes."""
     pb = _play(highway)
     coop, noncoop = pb.tracks
     assert _median(pb, coop) < _median(pb, noncoop)

@@ -1,4 +1,4 @@
-"""The Zenoh playback engine gives the local engine's trace (issue 6 acceptance)."""
+"""The Zenoh playback engine gives the local engine's trace (acceptance, docs/playback.md)."""
 
 from pathlib import Path
 

@@ -190,7 +190,7 @@ def test_default_scenario_loads_fig_5_2_network(keskin, repo_root):
 
 
 def test_default_scenario_crlb_matches_thesis_at_300_mw(keskin):
-    """Acceptance target 1 of spec §9: the 3-D CRLB per unit at P_c = 300 mW, sigma = 1.336e-8 W."""
+    """Thesis Fig. 5.3: the 3-D CRLB per unit at P_c = 300 mW, sigma = 1.336e-8 W."""
     s = keskin.with_overrides({"anchors.*.power_w": 0.3})
     net = s.network()
     sigma = s.noise_model().sigma_w(np.zeros(net.n_links))

@@ -67,7 +67,7 @@ def test_snr_noise_sets_sigma_from_the_nominal_reference(raw):
     data = copy.deepcopy(raw)
     data["noise"] = {"model": "snr", "snr_db": 20.0, "reference_w": 1.25e-5}
     noise = scenario_from_dict(data).noise_model()
-    assert_allclose(noise.sigma_w(np.ones(3)), 1.25e-6, rtol=1e-12)  # seed 001 §1.4 at 20 dB
+    assert_allclose(noise.sigma_w(np.ones(3)), 1.25e-6, rtol=1e-12)  # Shen 2020's SNR definition at 20 dB
 
 
 def test_snr_noise_without_reference_follows_the_mean_power(raw):

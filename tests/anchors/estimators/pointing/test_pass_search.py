@@ -1,4 +1,4 @@
-"""PASS (seed 002): algorithm invariants (spec R10), ranking at an equal budget (R6), SNR (Fig. 8)."""
+"""PASS (Zhou 2018): invariants (Sec. III, Alg. 1), ranking at an equal budget (Figs. 4-7), SNR (Fig. 8)."""
 
 import numpy as np
 import pytest
@@ -34,7 +34,7 @@ def test_searches_spend_the_same_likelihood_budget(zhou_setup):
 
 
 def _ranking(trials, seed):
-    """Mean position error of each search over the same random poses (seed 002 §4 setup, 20 dB)."""
+    """Mean position error of each search over the same random poses (Zhou 2018 Sec. VI-A setup, 20 dB)."""
     res, _, _ = _run({"PASS": Pass(), "PSO": ParticleSwarm(), "SA": SimulatedAnnealing()}, _model(),
                      np.random.default_rng(seed), 20.0, trials)
     return {k: v["pos"].mean() for k, v in res.items()}

@@ -1,4 +1,4 @@
-"""The closed-form DLT of seed 001 (Sec. IV, eqs. 30-33; spec target 2)."""
+"""The closed-form DLT of Shen 2020 (Sec. IV, eqs. 30-33): exact from exact ceiling points."""
 
 from dataclasses import replace
 
@@ -45,7 +45,7 @@ def test_dlt_is_coarse_but_finite_on_noiseless_rss(shen_setup):
     y = pose_gains(p.model, shen_setup.r_true, shen_setup.R_true)[None]
     res = SpoDlt().estimate(y, p, rng=np.random.default_rng(0))
     assert res.status[0] == Status.SOLVED
-    assert np.linalg.norm(res.x[0, 0] - shen_setup.r_true) < 0.6  # spec §4.3: 0.35-2.6 m along the path
+    assert np.linalg.norm(res.x[0, 0] - shen_setup.r_true) < 0.6  # reference prototype: 0.35-2.6 m along the path
 
 
 def test_dlt_flags_parallel_pd_normals(shen_setup):

@@ -1,4 +1,4 @@
-"""Efficiency of the interior-point SPO estimator at seed 001's 20 dB setting (spec target 5)."""
+"""Efficiency of the interior-point SPO estimator at Shen 2020's 20 dB setting (Figs. 6-7: it reaches the CRB)."""
 
 import numpy as np
 import pytest

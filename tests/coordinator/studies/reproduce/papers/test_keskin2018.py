@@ -10,14 +10,14 @@ from coordinator.cli.main import main
 from coordinator.studies.reproduce.papers import PAPERS, keskin2018
 
 # thesis Sec. 5.5, one row per claim
-SPEC_CLAIMS = ["Fig. 5.3", "Fig. 5.4", "Fig. 5.5", "Fig. 5.5", "Fig. 5.5", "Fig. 5.5", "Fig. 5.6", "Fig. 5.7", "Fig. 5.8"]
+THESIS_CLAIMS = ["Fig. 5.3", "Fig. 5.4", "Fig. 5.5", "Fig. 5.5", "Fig. 5.5", "Fig. 5.5", "Fig. 5.6", "Fig. 5.7", "Fig. 5.8"]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def _check_report(out):
     payload = json.loads((out / "reproduction.json").read_text())
     claims = payload["papers"]["keskin2018-ch5"]
-    assert [c["figure"] for c in claims] == SPEC_CLAIMS
+    assert [c["figure"] for c in claims] == THESIS_CLAIMS
     assert all(c["vlpnet_value"] and c["reason"] and isinstance(c["holds"], bool) for c in claims)
     text = (out / "reproduction.md").read_text()
     for n in range(3, 9):
@@ -31,7 +31,7 @@ def test_papers_registry_holds_keskin2018():
     assert PAPERS["keskin2018-ch5"] is keskin2018
 
 
-def test_reproduce_tiny_run_reports_every_spec_claim(repo_root, tmp_path, monkeypatch):
+def test_reproduce_tiny_run_reports_every_thesis_claim(repo_root, tmp_path, monkeypatch):
     text = (repo_root / "scenarios" / "keskin2018.toml").read_text().replace("max_iterations = 1000", "max_iterations = 60")
     (tmp_path / "fast.toml").write_text(text)
     monkeypatch.setattr(keskin2018, "_SCENARIO", tmp_path / "fast.toml")

@@ -62,7 +62,7 @@ def thesis_bounds():
     return keskin2018._bounds_3d(scenario, keskin2018.POWER_KEY, np.array([0.01, 0.3, 10.0]))
 
 
-def test_fig53_bounds_reproduce_the_spec_target(thesis_bounds):
+def test_fig53_bounds_reproduce_the_prototype_values(thesis_bounds):
     """Fig. 5.3, reference prototype: 3-D CRLB at 300 mW, nc 1.466/0.837 m and c 1.036/0.702 m (43.0/13.5 cm)."""
     assert_allclose(thesis_bounds["noncoop"][1], [1.466, 0.837], rtol=2e-3)
     assert_allclose(thesis_bounds["coop"][1], [1.036, 0.702], rtol=2e-3)

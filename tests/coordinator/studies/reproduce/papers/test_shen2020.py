@@ -8,7 +8,7 @@ from coordinator.studies.reproduce.claims import Claim
 from coordinator.studies.reproduce.papers import shen2020
 
 
-def test_path_matches_the_spec_clues():
+def test_path_matches_the_papers_verbal_description():
     r, R = shen2020.path_poses(np.radians([0.0, 90.0, 270.0]))
     np.testing.assert_allclose(r[0], [4.0, 4.5, 1.5], atol=1e-12)  # start of the ellipse
     np.testing.assert_allclose(rotation_errors(np.eye(3), R[2]), 0.0, atol=1e-12)  # R = I at 270 deg
