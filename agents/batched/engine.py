@@ -12,12 +12,14 @@ batch result equals a loop over single trials. The residual of Keskin 2018, eq. 
 rho_n = (1 / (M N_V)) sum_m ||x^(n,m) - x^(n-1,m)||, with finished trials contributing 0.
 
 Kernels: ``fused`` advances all running trials in one compiled pass (agents.batched.kernel, its
-arguments packed into one ``FusedArgs`` record by ``_fused_args``); ``steps``
+arguments packed into one ``FusedArgs`` record by ``agents.batched.kernel.fused_args``); ``steps``
 calls the step functions of agents/algorithms, the reference the fused kernel is tested against
-(tests/agents/batched/test_kernel.py) and the code the distributed agents run. ``auto`` (default) takes
-the fused kernel for batches of at least FUSED_MIN_TRIALS trials and the step functions below:
-compiling the kernel costs ~14 CPU s on a fresh checkout (then it loads from numba's cache in
-~1.5 s), which only a Monte Carlo batch earns back; a single run stays on the step functions.
+(tests/agents/batched/test_kernel.py). ``fused`` is the default at every batch size, one trial
+included: the distributed agents make their own updates with the same compiled code
+(``agents.batched.kernel.unit_update``), and only the same arithmetic keeps the two engines equal
+over a whole run (CCGP's Armijo tests can decide on rounding, and from there the step functions and
+the kernel part by centimetres). Compiling costs ~20 CPU s once per checkout (``make`` does it
+while it sets up); numba's cache loads it in ~1.5 s after that.
 """
 
 from __future__ import annotations
@@ -34,8 +36,6 @@ from anchors.estimators.base import EstimateResult, Status
 
 __all__ = ["EngineOptions", "run_engine"]
 
-FUSED_MIN_TRIALS = 64
-
 @dataclass(frozen=True)
 class EngineOptions:
     """Parameters of Algs. 3-5 and the stopping rule [Keskin 2018: lambda0 = 1, xi = 0.5, beta = 1e-3]."""
@@ -48,7 +48,7 @@ class EngineOptions:
     delta: float = 1e-10
     max_iterations: int = 1000
     record_history: bool = False
-    kernel: Literal["auto", "fused", "steps"] = "auto"  # fused: agents.batched.kernel; steps: the step functions
+    kernel: Literal["fused", "steps"] = "fused"  # fused: agents.batched.kernel; steps: the step functions
 
 
 def _iterate(sets: LambertianSets, z: np.ndarray, lam: np.ndarray, opts: EngineOptions):
@@ -86,28 +86,12 @@ def _advance_steps(sets, z, lam, running, iterations, projections, opts):
     return delta_sq, finite
 
 
-def _fused_args(sets, z, lam, running, iterations, projections, opts):
-    """The one record the compiled kernel takes (agents.batched.kernel.FusedArgs), with fresh
-    delta_sq and finite outputs for the running trials."""
-    from agents.batched.kernel import SETS_FIELDS, FusedArgs  # numba loads only when the fused kernel runs
-
-    trials, n_units = z.shape[:2]
-    fields = {name: getattr(sets, name) for name in SETS_FIELDS}
-    if sets.heights is None:
-        fields["heights"] = np.zeros(n_units)
-    return FusedArgs(
-        z=z, lam=lam.reshape(trials, n_units, -1), running=running, iterations=iterations,
-        projections=projections, delta_sq=np.empty(running.size), finite=np.empty(running.size, bool),
-        **fields, ccgp=opts.algorithm == "ccgp", sequential=opts.schedule == "sequential", beta=opts.beta,
-        xi=opts.xi,
-    )
-
-
 def _advance_fused(sets, z, lam, running, iterations, projections, opts):
     """As ``_advance_steps``, in one compiled pass over the running trials (agents.batched.kernel)."""
-    from agents.batched.kernel import fused_iteration
+    from agents.batched.kernel import fused_args, fused_iteration  # numba loads only when the kernel runs
 
-    args = _fused_args(sets, z, lam, running, iterations, projections, opts)
+    args = fused_args(sets, z, lam, running, iterations, projections, algorithm=opts.algorithm,
+                      schedule=opts.schedule, beta=opts.beta, xi=opts.xi)
     fused_iteration(args)
     return args.delta_sq, args.finite
 
@@ -137,8 +121,7 @@ def run_engine(
     history = [z.copy()] if opts.record_history else None
     step_norms = np.zeros((trials, opts.max_iterations)) if opts.record_history else None
 
-    fused = opts.kernel == "fused" or (opts.kernel == "auto" and trials >= FUSED_MIN_TRIALS)
-    advance = _advance_fused if fused else _advance_steps
+    advance = _advance_fused if opts.kernel == "fused" else _advance_steps
     interrupted = False
     n = 0
     try:

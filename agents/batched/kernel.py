@@ -23,7 +23,7 @@ halfspace is violated (always, in the thesis network).
 
 Equations are those of Keskin 2018, ch. 5. The kernel's arguments travel in two records, a
 ``FusedArgs`` (the iterates, counters, outputs, sets and options; built in one place,
-agents.batched.engine._fused_args) and a ``Scratch`` of preallocated buffers: numba compiles
+``fused_args``) and a ``Scratch`` of preallocated buffers: numba compiles
 NamedTuples in nopython mode, and their fields are read without reference counting.
 """
 
@@ -37,9 +37,10 @@ import numpy as np
 from numba import njit
 
 from agents.algorithms.armijo import MAX_BACKTRACKS
+from agents.sets import LambertianSets
 
-__all__ = ["FusedArgs", "SETS_FIELDS", "fused_iteration", "project_unit", "HALFSPACE_TOL", "HALFSPACE_SWEEPS",
-           "OMEGA_TOL_M"]
+__all__ = ["FusedArgs", "SETS_FIELDS", "fused_args", "fused_iteration", "unit_update", "project_unit", "HALFSPACE_TOL",
+           "HALFSPACE_SWEEPS", "OMEGA_TOL_M"]
 
 HALFSPACE_TOL = 1e-12  # as agents.projector.project_halfspaces (squared movement per sweep)
 HALFSPACE_SWEEPS = 100  # idem, the sweep cap
@@ -59,6 +60,21 @@ finite. SETS_FIELDS : those fields of agents.sets.LambertianSets (heights: zeros
 ccgp: Alg. 4, else Alg. 5; sequential: Gauss-Seidel order, else synchronous; beta, xi: the
 Armijo parameters of Alg. 3.
 """
+
+
+def fused_args(sets: LambertianSets, z: np.ndarray, lam: np.ndarray, running: np.ndarray, iterations: np.ndarray,
+               projections: np.ndarray, *, algorithm: str, schedule: str, beta: float, xi: float) -> FusedArgs:
+    """The one record the kernel takes, over ``sets`` (agents.sets.LambertianSets), with fresh
+    delta_sq and finite outputs for the running trials."""
+    trials, n_units = z.shape[:2]
+    fields = {name: getattr(sets, name) for name in SETS_FIELDS}
+    if sets.heights is None:
+        fields["heights"] = np.zeros(n_units)
+    return FusedArgs(
+        z=z, lam=lam.reshape(trials, n_units, -1), running=running, iterations=iterations,
+        projections=projections, delta_sq=np.empty(running.size), finite=np.empty(running.size, bool),
+        **fields, ccgp=algorithm == "ccgp", sequential=schedule == "sequential", beta=float(beta), xi=float(xi),
+    )
 
 
 class Scratch(NamedTuple):
@@ -345,17 +361,48 @@ def _trials(scratch, a):
         projections[t] += spent
 
 
+def _scratch(units, dim, funcs, groups, pos):
+    """Scratch buffers of one trial's update; ``pos`` (units, 3) is filled by the caller."""
+    return Scratch(
+        np.empty((units, dim)), np.empty((units, groups)), pos,  # z_new, lam_new, pos
+        np.empty(dim), np.empty((funcs, 3)), np.zeros(funcs),  # x, y, g
+        np.zeros((funcs, dim)), np.zeros((funcs, dim)),  # grad, direction
+        np.zeros(funcs, np.bool_), np.zeros(funcs, np.bool_), np.zeros(funcs, np.bool_),  # in_omega, active, chosen
+        np.empty(groups), np.empty(groups), np.empty(dim), np.empty(funcs),  # lam_row, lam_out, x_out, c0_row
+    )
+
+
+_new_scratch = njit(cache=True, inline="always")(_scratch)
+
+
+@njit(cache=True)
+def unit_update(args, pos, j, z_j, lam_j):
+    """The update of unit j alone, as ``fused_iteration`` makes it inside a trial: what one agent
+    of the distributed runtime computes for itself, so that both engines agree bit for bit.
+
+    args : a ``FusedArgs`` over one trial (only its sets and options are read). pos : (units, 3) m,
+    the latest positions of every unit of args (n^ of eqs. 5.49-5.51 is the caller's choice).
+    z_j : (dim,) unit j's estimate; lam_j : (groups,) its step sizes. Returns x^(n+1) (dim,), the
+    new step sizes (groups,) and the projector evaluations.
+    """
+    units, dim = args.z.shape[1], args.z.shape[2]
+    funcs, groups = args.valid.shape[1], args.lam.shape[2]
+    s = _new_scratch(units, dim, funcs, groups, pos)
+    for d in range(dim):
+        s.x[d] = z_j[d]
+    _project(args.hs_a, args.hs_b, j, s.x)  # Alg. 2 (eqs. 5.47 / 5.55)
+    for q in range(groups):
+        s.lam_row[q] = lam_j[q]
+    for f in range(funcs):
+        s.c0_row[f] = args.c0[0, j, f]
+    evals = _update_unit(j, args.heights[j], args, s)
+    return s.x_out.copy(), s.lam_out.copy(), evals
+
+
 @njit(cache=True)
 def fused_iteration(args):
     """Advance every running trial of ``args`` (a ``FusedArgs``) by one iteration n -> n+1, in place:
     z, lam, iterations and projections are updated, delta_sq and finite written."""
     units, dim = args.z.shape[1], args.z.shape[2]
     funcs, groups = args.valid.shape[1], args.lam.shape[2]
-    scratch = Scratch(
-        np.empty((units, dim)), np.empty((units, groups)), np.empty((units, 3)),  # z_new, lam_new, pos
-        np.empty(dim), np.empty((funcs, 3)), np.zeros(funcs),  # x, y, g
-        np.zeros((funcs, dim)), np.zeros((funcs, dim)),  # grad, direction
-        np.zeros(funcs, np.bool_), np.zeros(funcs, np.bool_), np.zeros(funcs, np.bool_),  # in_omega, active, chosen
-        np.empty(groups), np.empty(groups), np.empty(dim), np.empty(funcs),  # lam_row, lam_out, x_out, c0_row
-    )
-    _trials(scratch, args)
+    _trials(_new_scratch(units, dim, funcs, groups, np.empty((units, 3))), args)

@@ -178,14 +178,10 @@ def test_kernel_constants_match_the_reference():
     assert OMEGA_TOL_M == sets_module._OMEGA_TOL_M
 
 
-def test_engine_auto_kernel_compiles_only_for_monte_carlo_batches(monkeypatch):
-    """`auto` runs small batches on the step functions (no JIT cost) and large ones fused."""
-    from agents.batched import engine
-
-    calls = []
-    original = engine._advance_fused
-    monkeypatch.setattr(engine, "_advance_fused", lambda *a: calls.append(1) or original(*a))
-    for trials in (1, engine.FUSED_MIN_TRIALS):
+def test_engine_runs_the_compiled_kernel_by_default_at_every_batch_size():
+    """One trial or many, the default engine makes the compiled updates the distributed agents make."""
+    for trials in (1, 64):
         sets, z0 = case_problem(1.0, True, "gaussian", trials=trials, seed=2)
-        run_engine(sets, z0, EngineOptions(max_iterations=2))
-        assert bool(calls) == (trials >= engine.FUSED_MIN_TRIALS)
+        default = run_engine(sets, z0, EngineOptions(max_iterations=5, record_history=True))
+        fused = run_engine(sets, z0, EngineOptions(max_iterations=5, record_history=True, kernel="fused"))
+        np.testing.assert_array_equal(default.history, fused.history)
