@@ -6,8 +6,8 @@ After httpx's transports (STYLE.md §4): nodes see only ``publish``, ``subscribe
 tests need no network.
 
 Handlers always run on the event loop of the bus's owner. Zenoh callbacks run on a Zenoh thread, so
-``ZenohBus`` copies the payload and hands it over with ``call_soon_threadsafe``; it never blocks in
-a callback (a ``put`` from a callback into a full 256-deep FIFO handler deadlocks Zenoh 1.x) and it
+``ZenohBus`` copies the payload and hands it over in batches with ``call_soon_threadsafe``
+(``ZenohSession.post``); it never blocks in a callback (a ``put`` from a callback into a full 256-deep FIFO handler deadlocks Zenoh 1.x) and it
 undeclares every subscriber before closing its session (the exit hang).
 """
 
@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import asyncio
 import json
+import threading
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
-__all__ = ["Bus", "MessageHandler", "LivenessHandler", "MemoryHub", "MemoryBus", "ZenohBus", "zenoh_config",
+__all__ = ["Bus", "MessageHandler", "LivenessHandler", "MemoryHub", "MemoryBus", "ZenohSession", "ZenohBus", "zenoh_config",
            "key_matches", "open_zenoh_bus"]
 
 MessageHandler = Callable[[str, bytes], None]
@@ -165,16 +166,104 @@ def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: S
     return c
 
 
-class ZenohBus:
-    """A ``Bus`` over one Zenoh session (opened here, closed by ``aclose``)."""
+class ZenohSession:
+    """One Zenoh session, shared by the buses of the nodes one process hosts.
+
+    Each bus declares its own publishers, subscribers and liveliness tokens on it and undeclares
+    them when it closes, so a node's key space and presence stay its own while the process pays for
+    one session (its threads, its link to the router) instead of one per node; messages between
+    nodes of the same session are delivered by Zenoh locally. Samples are handed to the event
+    loop in batches: the first sample of a batch schedules one drain, later ones join it, so a
+    burst costs one loop wake-up, not one per sample.
+    """
 
     def __init__(self, config, loop: asyncio.AbstractEventLoop | None = None) -> None:
         import zenoh
 
-        self._zenoh = zenoh
-        self._loop = loop or asyncio.get_running_loop()
+        self.zenoh = zenoh
+        self.loop = loop or asyncio.get_running_loop()
         self.session = zenoh.open(config)
-        self._subscribers: list = []
+        self._pending: list[tuple[Callable[..., None], tuple]] = []
+        self._lock = threading.Lock()
+        self._fanout: dict[str, list[MessageHandler]] = {}  # key expression -> the buses' handlers
+        self._subscribers: dict[str, object] = {}
+        self.closed = False
+
+    def subscribe(self, key_expr: str, handler: MessageHandler) -> Callable[[], None]:
+        """handler(key, payload) for every later sample on key_expr; returns the unsubscriber.
+
+        Buses that subscribe to the same key expression share one Zenoh subscriber, whose samples
+        fan out to their handlers on the loop: a sample costs one callback into Python however many
+        of the process's nodes listen to it (each callback contends for the GIL with the loop)."""
+        handlers = self._fanout.get(key_expr)
+        if handlers is None:
+            handlers = self._fanout[key_expr] = []
+
+            def on_sample(sample) -> None:
+                self.post(_fan_out, handlers, str(sample.key_expr), sample.payload.to_bytes())
+
+            cb = self.zenoh.handlers.Callback(on_sample, indirect=False)
+            self._subscribers[key_expr] = self.session.declare_subscriber(key_expr, cb)
+        handlers.append(handler)
+
+        def unsubscribe() -> None:
+            if handler in handlers:
+                handlers.remove(handler)
+                if not handlers and not self.closed:
+                    del self._fanout[key_expr]
+                    self._subscribers.pop(key_expr).undeclare()
+
+        return unsubscribe
+
+    def bus(self) -> ZenohBus:
+        """A bus of its own on this session (closing it leaves the session open)."""
+        return ZenohBus(session=self)
+
+    def post(self, handler: Callable[..., None], *args: object) -> None:
+        """Run handler(*args) on the event loop, in order, with the other samples of its batch."""
+        with self._lock:
+            self._pending.append((handler, args))
+            if len(self._pending) > 1:
+                return  # a drain is already scheduled
+        try:
+            self.loop.call_soon_threadsafe(self._drain)
+        except RuntimeError:  # the loop has closed: the node is gone, drop the samples
+            pass
+
+    def _drain(self) -> None:
+        with self._lock:
+            batch, self._pending = self._pending, []
+        for handler, args in batch:
+            try:
+                handler(*args)
+            except Exception as exc:  # as the loop would report a failing callback, without losing the rest
+                self.loop.call_exception_handler({"message": "bus handler failed", "exception": exc})
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            for sub in self._subscribers.values():
+                sub.undeclare()
+            self.session.close()
+
+
+def _fan_out(handlers: list[MessageHandler], key: str, payload: bytes) -> None:
+    for handler in list(handlers):
+        handler(key, payload)
+
+
+class ZenohBus:
+    """A ``Bus`` over a Zenoh session: its own (opened from ``config``, closed by ``aclose``) or a
+    shared ``ZenohSession``, on which it declares and, at ``aclose``, undeclares its own entities."""
+
+    def __init__(self, config=None, loop: asyncio.AbstractEventLoop | None = None, *,
+                 session: ZenohSession | None = None) -> None:
+        self._owns_session = session is None
+        self._shared = ZenohSession(config, loop) if session is None else session
+        self._zenoh = self._shared.zenoh
+        self.session = self._shared.session
+        self._unsubscribers: list[Callable[[], None]] = []
+        self._watchers: list = []
         self._tokens: list = []
         self._publishers: dict[tuple[str, bool], object] = {}
         self.closed = False
@@ -185,8 +274,7 @@ class ZenohBus:
         Critical ones go at priority DATA_HIGH, which has its own transmission queue on every
         link, so a flood of regular messages towards a slow session cannot fill it, and with
         congestion control BLOCK: a full queue delays them, it never drops them. Blocking is safe
-        here: ``put`` releases the GIL, and receiving needs nothing but the GIL
-        (``call_soon_threadsafe``)."""
+        here: ``put`` releases the GIL, and receiving needs nothing but the GIL (``post``)."""
         if self.closed:
             return
         pub = self._publishers.get((key, critical))
@@ -196,25 +284,9 @@ class ZenohBus:
             pub = self._publishers[(key, critical)] = self.session.declare_publisher(key, **qos)
         pub.put(payload)
 
-    def _post(self, handler: Callable[..., None], *args: object) -> None:
-        try:
-            self._loop.call_soon_threadsafe(handler, *args)
-        except RuntimeError:  # the loop has closed: the node is gone, drop the sample
-            pass
-
     def subscribe(self, key_expr: str, handler: MessageHandler) -> Callable[[], None]:
-        def on_sample(sample) -> None:
-            self._post(handler, str(sample.key_expr), sample.payload.to_bytes())
-
-        cb = self._zenoh.handlers.Callback(on_sample, indirect=False)
-        sub = self.session.declare_subscriber(key_expr, cb)
-        self._subscribers.append(sub)
-
-        def unsubscribe() -> None:
-            if sub in self._subscribers and not self.closed:
-                self._subscribers.remove(sub)
-                sub.undeclare()
-
+        unsubscribe = self._shared.subscribe(key_expr, handler)
+        self._unsubscribers.append(unsubscribe)
         return unsubscribe
 
     def declare_token(self, key: str) -> Callable[[], None]:
@@ -225,28 +297,36 @@ class ZenohBus:
         def undeclare() -> None:
             if not done and not self.closed:
                 done.append(True)
+                self._tokens.remove(token)
                 token.undeclare()
 
         return undeclare
 
     def watch(self, key_expr: str, handler: LivenessHandler) -> None:
-        put = self._zenoh.SampleKind.PUT
+        put, post = self._zenoh.SampleKind.PUT, self._shared.post
 
         def on_change(sample) -> None:
-            self._post(handler, str(sample.key_expr), sample.kind == put)
+            post(handler, str(sample.key_expr), sample.kind == put)
 
         cb = self._zenoh.handlers.Callback(on_change, indirect=False)
-        self._subscribers.append(self.session.liveliness().declare_subscriber(key_expr, cb, history=True))
+        self._watchers.append(self.session.liveliness().declare_subscriber(key_expr, cb, history=True))
 
     async def aclose(self) -> None:
         if self.closed:
             return
         self.closed = True
-        for sub in reversed(self._subscribers):
-            sub.undeclare()
+        if self._shared.closed:  # the session's close has undeclared everything
+            return
+        for unsubscribe in reversed(self._unsubscribers):
+            unsubscribe()
+        for watcher in reversed(self._watchers):
+            watcher.undeclare()
+        for token in self._tokens:
+            token.undeclare()
         for pub in self._publishers.values():
             pub.undeclare()
-        self.session.close()
+        if self._owns_session:
+            self._shared.close()
 
 
 async def open_zenoh_bus(make_config: Callable[[], object], *, wait_s: float) -> ZenohBus:

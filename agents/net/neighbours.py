@@ -50,6 +50,7 @@ class NeighbourTable:
 
     def __init__(self, neighbours: list[tuple[str, int, int]], staleness_s: float) -> None:
         self.by_id = {uid: Neighbour(uid, index, local) for uid, index, local in neighbours}
+        self.ids = frozenset(self.by_id)  # who may send this agent estimates
         self.staleness_s = staleness_s
 
     def __contains__(self, uid: str) -> bool:

@@ -6,8 +6,9 @@ Life of an agent:
    medium with ``meas/<unit>``;
 2. build its own Lambertian sets (``agents.net.agent_spec.local_network`` + ``build_sets``), subscribe to
    its neighbours' estimates and report ``ctl/ready/<unit>``;
-3. iterate with the very same ``csgp_step``/``ccgp_step`` as the in-process engine, for its own row,
-   with ``positions`` filled from its neighbours' latest broadcasts, and publish ``est/<unit>``.
+3. iterate with the very same compiled CSGP/CCGP update as the in-process engine
+   (``agents.batched.kernel``), for its own row, with the positions filled from its neighbours'
+   latest broadcasts, and publish ``est/<unit>``.
 
 Schedules:
 - ``synchronous``: ``ctl/round n`` asks for x^(n+1); the agent waits for x_i^(n) of every live
@@ -18,12 +19,12 @@ Schedules:
   estimates it has, and marks itself idle when ||dx_j||^2 < delta / N_V and nothing new arrived
   (the stopping rule of Keskin 2018, Sec. 5.5, ``agents.stopping``, with delta shared out evenly
   over the N_V units: each agent sees only its own step).
-While it waits, an agent re-publishes its latest estimate every ``resend_ms``, so a lost message
-only delays its neighbours. A neighbour that dies is not waited for; its sets are dropped after
+While it waits, an agent re-publishes its latest estimate after ``resend_ms`` and then at doubling
+intervals (``agents.net.resend``), so a lost message only delays its neighbours. A neighbour that dies is not waited for; its sets are dropped after
 ``staleness_s`` (``agents.net.neighbours``).
 
-The receiver (bus callbacks feeding one queue), the stepper and the re-publisher live in one
-``asyncio.TaskGroup``; ``ctl/stop``, the disappearance of the coordinator or cancellation ends the
+The bus calls the handlers on the event loop (in batches, ``agents.net.bus``); the stepper and the
+re-publisher live in one ``asyncio.TaskGroup``; ``ctl/stop``, the disappearance of the coordinator or cancellation ends the
 group, and the bus is closed by the caller's exit stack. The handlers notify ``Agent.changes``
 (``agents.net.waiting``) after every change of state; the stepper waits on it, never on a timer.
 """
@@ -32,6 +33,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 
@@ -39,9 +41,11 @@ import numpy as np
 
 from agents.net.agent_spec import AgentSpec, local_network
 from agents.net.bus import Bus
-from agents.algorithms.steps import STEPS, initial_step_sizes
+from agents.algorithms.steps import initial_step_sizes
+from agents.batched.kernel import fused_args, unit_update
 from agents.net.impairments import Impairments, impairment_rng
 from agents.net.neighbours import NeighbourTable
+from agents.net.resend import backoff
 from agents.net.waiting import Changes
 from agents.sets import LambertianSets, build_sets, with_heights
 from agents.stopping import delta_reached, squared_step
@@ -53,6 +57,7 @@ from agents.net.wire import (
 __all__ = ["Agent", "run_agent", "AgentStopped"]
 
 SPEC_TIMEOUT_S = 120.0  # how long an agent waits for its spec, measurements and beacons
+RESEND_MAX_S = 0.5  # the re-send period doubles from comms.resend_ms up to this
 
 
 class AgentStopped(Exception):
@@ -72,9 +77,10 @@ class Agent:
         self.round: dict | None = None
         self.stop_reason: str | None = None
         self.changes = Changes()  # notified by every handler that changed the state above
-        self._inbox: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue()
         self._seq = 0
         self._last_msg: bytes | None = None
+        self._published_at: float | None = None
+        self._pace_s = 0.0
         self.neighbours: NeighbourTable | None = None
         self._impair: Impairments | None = None
         self.frozen = False
@@ -90,9 +96,6 @@ class Agent:
         self._undeclare_token()
 
     # --- receiving -----------------------------------------------------------------------------
-    def _post(self, key: str, payload: bytes) -> None:
-        self._inbox.put_nowait((key, payload))
-
     def _on_ctl(self, key: str, payload: bytes) -> None:
         """Spec, round and stop messages (coordinator -> agent), validated here."""
         try:
@@ -148,7 +151,7 @@ class Agent:
         assert self.neighbours is not None and self._impair is not None
         sender = Keys.last_chunk(key)
         try:
-            m = decode_est(payload, sender=sender, units=frozenset(self.neighbours.by_id))
+            m = decode_est(payload, sender=sender, units=self.neighbours.ids)
             if m["iter"] > self.spec.max_iterations + 1:
                 raise WireError("iteration beyond the run's limit")
         except WireError:
@@ -172,23 +175,12 @@ class Agent:
         else:
             self.counters["stale"] += 1
 
-    async def _receiver(self) -> None:
-        """Dispatch the queued samples to their handlers."""
-        handlers = self._handlers()
-        while True:
-            key, payload = await self._inbox.get()
-            for prefix, handler in handlers:
-                if key.startswith(prefix):
-                    handler(key, payload)
-                    break
-
-    def _handlers(self) -> list[tuple[str, Callable[[str, bytes], None]]]:
-        k = self.keys
-        return [(k.est(""), self._on_est), (k.meas(""), self._on_meas), (k.anchor(""), self._on_beacon),
-                (f"{k.root}/ctl/", self._on_ctl)]
-
     # --- publishing ----------------------------------------------------------------------------
     def _publish_est(self, iteration: int, x: np.ndarray, prev: np.ndarray, lam: np.ndarray, idle: bool) -> None:
+        now = self.clock()
+        if self._published_at is not None:  # the agent's own pace: an EWMA of the time between new estimates
+            self._pace_s += 0.2 * ((now - self._published_at) - self._pace_s)
+        self._published_at = now
         self._seq += 1
         self._last_msg = encode_est(self.unit, iteration, self._seq, x.tolist(), prev=prev.tolist(),
                                     lam=np.ravel(lam).tolist(), idle=idle)
@@ -201,13 +193,18 @@ class Agent:
         self.counters["sent"] += 1
 
     async def _republisher(self) -> None:
-        """Re-send the latest estimate every resend_ms while nothing new is computed."""
-        period = self.spec.comms.resend_ms / 1000.0
-        last = None
+        """Re-send the latest estimate while nothing new is computed: first after resend_ms or two
+        of the agent's own rounds, whichever is longer (in the usual cadence the next estimate
+        comes first, so nothing is re-sent), then at doubling intervals up to RESEND_MAX_S
+        (``agents.net.resend``)."""
+        resend_s = self.spec.comms.resend_ms / 1000.0
+        delays, last = backoff(resend_s, RESEND_MAX_S), None
         while True:
-            await asyncio.sleep(period)
+            await asyncio.sleep(next(delays))
             if self._last_msg is not None and self._last_msg is last:
                 self._send(self._last_msg)
+            else:
+                delays = backoff(max(resend_s, 2.0 * self._pace_s), RESEND_MAX_S)
             last = self._last_msg
 
     # --- waiting -------------------------------------------------------------------------------
@@ -225,12 +222,12 @@ class Agent:
     async def run(self) -> dict[str, int]:
         """Take part in the run until ctl/stop; returns the message counters."""
         k = self.keys
-        for expr in (k.spec(self.unit), k.round, k.stop, k.meas(self.unit)):
-            self.bus.subscribe(expr, self._post)
+        for expr in (k.spec(self.unit), k.round, k.stop):
+            self.bus.subscribe(expr, self._on_ctl)
+        self.bus.subscribe(k.meas(self.unit), self._on_meas)
         self.bus.watch(k.alive("coordinator"), self._on_alive)
         try:
             async with asyncio.TaskGroup() as tg:
-                tg.create_task(self._receiver())
                 tg.create_task(self._main(tg))
         except* AgentStopped:
             pass
@@ -242,19 +239,20 @@ class Agent:
         self._undeclare_token = self.bus.declare_token(k.alive("agent", self.unit))
         await self._until(lambda: self.spec is not None, SPEC_TIMEOUT_S)
         spec = self.spec
-        beacon_subs = [self.bus.subscribe(k.anchor(a), self._post) for a in spec.anchors]
+        beacon_subs = [self.bus.subscribe(k.anchor(a), self._on_beacon) for a in spec.anchors]
         await self._until(lambda: self.rss is not None and all(a in self.beacons for a in spec.anchors),
                           SPEC_TIMEOUT_S)
         for unsubscribe in beacon_subs:  # one beacon per anchor is all an agent needs
             unsubscribe()
         sets, me, local_ids = self._build_sets()
+        self._args = self._kernel_args(sets)
         self._impair = Impairments(spec.comms, impairment_rng(spec.seed, spec.index, self.incarnation))
         local = {u: n for n, u in enumerate(local_ids)}
         self.neighbours = NeighbourTable([(n.id, n.index, local[n.id]) for n in spec.neighbours],
                                          spec.comms.staleness_s)
         if spec.cooperative:
             for n in spec.neighbours:
-                self.bus.subscribe(k.est(n.id), self._post)
+                self.bus.subscribe(k.est(n.id), self._on_est)
             self.bus.watch(k.alive("agent"), self._on_alive)
         self.bus.publish(k.ready(self.unit), encode_ready(self.unit))
         tg.create_task(self._republisher())
@@ -286,28 +284,41 @@ class Agent:
 
     def _full(self, z: np.ndarray) -> np.ndarray:
         """(3,) m: the estimate with the known height appended in 2-D."""
-        return with_heights(z[0, 0], None if self.spec.dim == 3 else np.float64(self.spec.height))
+        x = z[0, 0]
+        return x.copy() if self.spec.dim == 3 else np.array((x[0], x[1], self.spec.height), float)
+
+    def _kernel_args(self, sets: LambertianSets):
+        """The compiled update's record over this agent's local sets (one trial)."""
+        spec = self.spec
+        units, groups = sets.valid.shape[0], 1 if spec.algorithm == "csgp" else 2
+        return fused_args(sets, np.zeros((1, units, sets.dim)), np.zeros((1, units, groups)), np.arange(1),
+                          np.zeros(1, np.int64), np.zeros(1, np.int64), algorithm=spec.algorithm,
+                          schedule=spec.schedule, beta=spec.beta, xi=spec.xi)
 
     def _step(self, sets: LambertianSets, me: int, n_local: int, z: np.ndarray, lam: np.ndarray,
               wanted: dict[str, int] | None):
-        """One update of this unit; ``wanted`` maps neighbour -> iteration to use (None: latest)."""
-        spec, now = self.spec, self.clock()
-        positions = np.zeros((1, n_local, 3))
-        positions[0, me] = self._full(z)
+        """One update of this unit; ``wanted`` maps neighbour -> iteration to use (None: latest).
+
+        The update is the batched engine's own compiled one (``agents.batched.kernel.unit_update``),
+        so an agent computes exactly what the local engine computes for its unit."""
+        now = self.clock()
+        positions = np.zeros((n_local, 3))
+        positions[me] = self._full(z)
         for nb in self.neighbours:
             x = nb.estimates.get(wanted[nb.id]) if wanted and nb.id in wanted else None
             x = nb.latest() if x is None else x
             if x is not None:
-                positions[0, nb.local] = x
+                positions[nb.local] = x
                 nb.used = x
+        args = self._args
         dropped = self.neighbours.dropped(now)
         if dropped:
             out = sets.coop & np.isin(sets.src_unit, list(dropped))
-            sets = dataclasses.replace(sets, valid=sets.valid & ~out)
-        r = STEPS[spec.algorithm](sets, np.array([me]), z, positions, lam, beta=spec.beta, xi=spec.xi)
-        if not np.all(np.isfinite(r.x)):
+            args = self._kernel_args(dataclasses.replace(sets, valid=sets.valid & ~out))
+        x, lam_new, _ = unit_update(args, positions, me, z[0, 0], np.ravel(lam))
+        if not all(map(math.isfinite, x)):
             return z, lam
-        return r.x, r.lam
+        return x.reshape(z.shape), lam_new.reshape(lam.shape)
 
     async def _run_rounds(self, sets: LambertianSets, me: int, n_local: int) -> None:
         """Synchronous and sequential schedules, one ``ctl/round`` at a time."""

@@ -20,6 +20,7 @@ is unpickled or evaluated.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Mapping
@@ -40,6 +41,7 @@ MAX_PAYLOAD_BYTES = 1 << 20  # 1 MiB: the largest message (an agent spec) is a f
 MAX_ITEMS = 4096  # longest list (links of one unit, members of a run)
 MAX_ID_CHARS = 64
 _ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+_IDS = re.compile(r"[A-Za-z0-9_-]{1,64}(?:/[A-Za-z0-9_-]{1,64})*")  # ids joined by "/", which no id holds
 _LINK = re.compile(r"^[A-Za-z0-9_.-]{1,200}$")
 
 
@@ -162,8 +164,9 @@ def field_vec(m: Mapping[str, Any], key: str, n: int | tuple[int, ...] = 3) -> l
     lengths = (n,) if isinstance(n, int) else n
     if not isinstance(v, list) or len(v) not in lengths:
         raise WireError(f"{key}: expected a list of {' or '.join(map(str, lengths))} numbers")
-    if len(v) > 8 and all(type(c) is float for c in v) and np.isfinite(v).all():
-        return v  # the common case (msgpack floats), checked in one vectorised pass
+    if all(type(c) is float for c in v):  # the common case: msgpack floats, no bool or int among them
+        if (len(v) > 8 and np.isfinite(v).all()) or (len(v) <= 8 and all(map(math.isfinite, v))):
+            return v
     return [_finite(c, key) for c in v]
 
 
@@ -197,15 +200,29 @@ def encode_est(unit: str, iteration: int, seq: int, x: list[float], *, prev: lis
 
 
 def decode_est(payload: object, *, sender: str | None = None, units: frozenset[str] | None = None) -> dict[str, Any]:
-    """A validated estimate; ``sender`` (from the key) must match its unit, which must be known."""
-    m = unpack(payload, max_bytes=4096)
-    unit = field_str(m, "unit")
+    """A validated estimate; ``sender`` (from the key) must match its unit, which must be known.
+
+    Its lists may be shared with other receivers of the same payload: read them, do not change them."""
+    if isinstance(payload, bytearray | memoryview):
+        payload = bytes(payload)
+    if not isinstance(payload, bytes):
+        unpack(payload)  # raises the WireError that names the type
+    out = dict(_est_fields(payload))
+    unit = out["unit"]
     if sender is not None and unit != sender:
         raise WireError(f"unit {unit!r} published on the key of {sender!r}")
     if units is not None and unit not in units:
         raise WireError(f"estimate for unknown unit {unit!r}")
-    out = {"unit": unit, "iter": field_int(m, "iter"), "epoch": field_int(m, "epoch"), "seq": field_int(m, "seq"),
-           "x": field_vec(m, "x"), "idle": field_bool(m, "idle")}
+    return out
+
+
+@functools.lru_cache(maxsize=4096)
+def _est_fields(payload: bytes) -> dict[str, Any]:
+    """The checks of an estimate that do not depend on its receiver, once per payload: the nodes
+    of one process (and the coordinator) receive the same bytes, each decodes them."""
+    m = unpack(payload, max_bytes=4096)
+    out = {"unit": field_str(m, "unit"), "iter": field_int(m, "iter"), "epoch": field_int(m, "epoch"),
+           "seq": field_int(m, "seq"), "x": field_vec(m, "x"), "idle": field_bool(m, "idle")}
     out["prev"] = field_vec(m, "prev") if "prev" in m else None
     if "lam" in m:
         lam = field_vec(m, "lam", (1, 2))
@@ -255,8 +272,14 @@ def decode_beacon(payload: object) -> dict[str, Any]:
 
 
 def _ids(m: Mapping[str, Any], key: str) -> list[str]:
+    """A list of ids, checked in one regular-expression pass over the joined list (a round
+    message names every member, and every agent reads it every round)."""
     v = field_list(m, key)
-    if not all(valid_id(s) for s in v):
+    try:
+        ok = not v or _IDS.fullmatch("/".join(v)) is not None
+    except TypeError:  # an item that is not a string
+        ok = False
+    if not ok:
         raise WireError(f"{key}: expected a list of ids")
     return v
 
@@ -267,6 +290,17 @@ def encode_round(n: int, members: list[str]) -> bytes:
 
 
 def decode_round(payload: object) -> dict[str, Any]:
+    """A validated round message. Every agent of a process receives the same bytes, so they are
+    decoded once (a read-only result: do not change its members list)."""
+    if isinstance(payload, bytearray | memoryview):
+        payload = bytes(payload)
+    if not isinstance(payload, bytes):
+        unpack(payload)  # raises the WireError that names the type
+    return _round_fields(payload)
+
+
+@functools.lru_cache(maxsize=16)
+def _round_fields(payload: bytes) -> dict[str, Any]:
     m = unpack(payload)
     return {"round": field_int(m, "round"), "members": _ids(m, "members")}
 

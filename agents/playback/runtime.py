@@ -40,6 +40,7 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from agents.net.bus import Bus
+from agents.net.resend import backoff
 from agents.net.waiting import Changes
 from agents.playback.odometry import dead_reckon
 from agents.playback.tracker import EpochSolver, TrackerOptions, epoch_problem
@@ -58,10 +59,7 @@ KEEP_SUBSCRIPTION_EPOCHS = 10  # a neighbour's iterates stay subscribed this man
 
 def resend_delays() -> Iterator[float]:
     """The waits between re-sends of an unchanged iterate: RESEND_S, doubling, capped at RESEND_MAX_S."""
-    delay = RESEND_S
-    while True:
-        yield delay
-        delay = min(2 * delay, RESEND_MAX_S)
+    return backoff(RESEND_S, RESEND_MAX_S)
 
 
 def local_link_network(e: dict, heard_back: list[tuple[int, np.ndarray]] = ()) -> tuple[Network, np.ndarray, dict]:

@@ -77,6 +77,8 @@ class Collector:
         self.dim, self.delta, self.max_iterations = first.dim, first.delta, first.max_iterations
         self.schedule = first.schedule
         self.records = {u: UnitRecord(u) for u in self.units}
+        self._unit_ids = frozenset(self.records)
+        self._awaited: set[str] = set()  # members whose x^(round+1) the barrier still waits for
         self.z0 = np.array([np.append(z, s.height) if s.dim == 2 else z for z, s in zip(z0, specs.values())])
         self.t0 = clock()
         self.round = -1
@@ -98,7 +100,7 @@ class Collector:
         sender = Keys.last_chunk(key)
         rec = self.records.get(sender)
         try:
-            m = decode_est(payload, sender=sender, units=frozenset(self.records))
+            m = decode_est(payload, sender=sender, units=self._unit_ids)
         except WireError:
             if rec is None:
                 self.invalid_other += 1
@@ -109,6 +111,8 @@ class Collector:
         new = m["iter"] not in rec.estimates
         if new:
             rec.estimates[m["iter"]] = np.asarray(m["x"])
+            if m["iter"] == self.round + 1:
+                self._awaited.discard(sender)
             if not m["idle"]:
                 self._last_busy = self.clock()
         if m["iter"] >= rec.last_iteration:
@@ -156,6 +160,8 @@ class Collector:
             rec.ready = False
             rec._gone_at = now
             rec.lost.append(mark)
+        if not alive:
+            self._awaited.discard(rec.id)  # the barrier does not wait for a lost unit
         self.changes.notify()
 
     def _spec_for(self, rec: UnitRecord) -> AgentSpec:
@@ -214,9 +220,9 @@ class Collector:
         while True:
             self.round = n
             members = self.members()
+            self._awaited = {u for u in members if n + 1 not in self.records[u].estimates and self.records[u].alive}
             self.bus.publish(self.keys.round, encode_round(n, members), critical=True)
-            await self.until(lambda: all(n + 1 in self.records[u].estimates or not self.records[u].alive
-                                         for u in members))
+            await self.until(lambda: not self._awaited)  # emptied by _on_est and _on_alive
             z_new = z.copy()
             for j, u in enumerate(self.units):
                 if n + 1 in self.records[u].estimates:

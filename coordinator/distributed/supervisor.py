@@ -1,7 +1,8 @@
-"""Starts, kills, freezes and restarts the nodes of one distributed run, as asyncio tasks (each
-node with its own Zenoh session) or as OS processes started with the ``spawn`` method.
+"""Starts, kills, freezes and restarts the nodes of one distributed run, as asyncio tasks (sharing
+one Zenoh session, on which each declares its own publishers, subscribers and liveliness token)
+or as OS processes started with the ``spawn`` method.
 
-Faults: a crash is a cancelled task (its session closes, liveliness drops at once) or SIGKILL;
+Faults: a crash is a cancelled task (its bus undeclares its entities, liveliness drops at once) or SIGKILL;
 a freeze is SIGSTOP, noticed when the Zenoh lease expires. A task cannot be stopped from outside,
 so in one process a frozen agent stops computing and sending, and its token is withdrawn one lease
 later, as the expired lease of a hung process would. A restart is a new incarnation of the node.
@@ -18,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from agents.net.bus import ZenohBus, zenoh_config
+from agents.net.bus import ZenohBus, ZenohSession, zenoh_config
 from agents.net.runtime import Agent
 from coordinator.distributed.nodes import node_process, run_node
 
@@ -45,6 +46,7 @@ class Supervisor:
         self.handles: dict[str, _Handle] = {}
         self.errors: dict[str, str] = {}
         self._ctx = multiprocessing.get_context("spawn")
+        self._session: ZenohSession | None = None  # the in-process nodes' shared session
 
     async def _guard(self, name: str, coro) -> None:
         """Run a node; its failure is recorded, never allowed to end the run."""
@@ -65,7 +67,9 @@ class Supervisor:
             )
             h.process.start()
             return
-        bus = ZenohBus(zenoh_config(mode="client", connect=[self.endpoint], lease_ms=self.lease_ms))
+        if self._session is None:
+            self._session = ZenohSession(zenoh_config(mode="client", connect=[self.endpoint], lease_ms=self.lease_ms))
+        bus = self._session.bus()
         if role == "agent":
             h.agent = Agent(bus, self.run_id, node, incarnation=incarnation)
             h.task = self.tg.create_task(self._guard(name, self._agent(h.agent, bus)))
@@ -118,6 +122,7 @@ class Supervisor:
             await asyncio.wait(tasks, timeout=grace_s)
             for t in tasks:
                 t.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)  # their buses close before the session
         procs = [h.process for h in self.handles.values() if h.process is not None]
         while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
             await asyncio.sleep(0.02)
@@ -126,3 +131,5 @@ class Supervisor:
                 os.kill(p.pid, signal.SIGKILL)  # also ends a stopped (frozen) process
         for p in procs:
             await asyncio.to_thread(p.join, 2.0)
+        if self._session is not None:
+            self._session.close()
