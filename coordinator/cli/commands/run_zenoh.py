@@ -2,7 +2,9 @@
 
 summary.json gains ``engine: "zenoh"``, the message totals, and a ``runtime`` record: run id,
 endpoints, tasks or processes, why it stopped, the injected faults and, per unit, the messages it
-sent, received, dropped and found invalid, its losses, rejoins and downtime.
+sent, received, dropped and found invalid, its losses, rejoins and downtime; and ``health``: the
+units lost, rejoined and never reported. A run with such units prints one warning line after
+the table, whose caption then counts convergence over the units that stayed up only.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from typing import Callable, Iterator
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from coordinator.cli.tables import run_table
+from coordinator.cli.tables import health_warning, run_table
 from coordinator.errors import BadInput
 from coordinator.run.runner import RunSpec
 from coordinator.scenario.model import Scenario
@@ -81,6 +83,9 @@ def run_zenoh(args: argparse.Namespace, scenario: Scenario, spec: RunSpec, out: 
     summary = write_distributed_outputs(dist, out)
     if not args.quiet:
         console.print(run_table(summary))
+        warning = health_warning(summary)
+        if warning is not None:
+            console.print(warning, style="yellow", markup=False, highlight=False, soft_wrap=True)
         m = dist.messages
         console.print(f"run {dist.run_id} ({dist.mode}, {dist.stop_reason}): messages sent {m['sent']}, "
                       f"received {m['received']}, dropped {m['dropped']}, invalid {m['invalid']}")

@@ -95,3 +95,26 @@ def test_sigint_ends_every_process_within_5_s_and_leaves_partial_outputs(tmp_pat
     assert s["complete"] is False and s["runtime"]["stop_reason"] == "interrupted" and s["iterations"] >= 5
     assert read_recording_summary(tmp_path / "run.rrd")["iterations"] == s["iterations"] + 1
     assert not [p for p in psutil.process_iter(["cmdline"]) if run_id in " ".join(p.info["cmdline"] or [])]
+
+
+def test_a_crashed_unit_shows_in_the_table_and_the_warning_and_the_run_is_not_converged_100(tmp_path, capsys,
+                                                                                              monkeypatch):
+    from coordinator.scenario.shipped import DEFAULT_SCENARIO
+
+    scenario = tmp_path / "crash.toml"
+    scenario.write_text(DEFAULT_SCENARIO.read_text()
+                        + '\n[comms]\nstaleness_s = 0.5\n\n[[faults]]\nunit = "V2"\nkind = "crash"\nat_iteration = 20\n')
+    monkeypatch.setenv("COLUMNS", "200")
+    assert main(["run", str(scenario), "--engine", "zenoh", "--out", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    flat = " ".join(out.split())  # the caption wraps at the table's width
+    assert "warning: 1 unit lost (V2), 0 rejoined, 1 never reported (V2)" in out
+    assert "converged 100%" not in flat
+    assert "converged on the 1 of 2 units that stayed up; 1 of 2 units lost (0 rejoined), 1 of 2 never reported" in flat
+    v1, v2 = (next(line for line in out.splitlines() if line.lstrip("│ ").startswith(u)) for u in ("V1", "V2"))
+    assert "lost 1, rejoined 0, down" in v2 and "not reported" in v2 and "ok" in v1
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["converged"] is True and s["converged_fraction"] == 1.0  # the summary's keys are kept as they were
+    h = s["health"]
+    assert h["lost"] == ["V2"] and h["down_at_end"] == ["V2"] and h["never_reported"] == ["V2"]
+    assert h["stayed_up"] == 1 and h["converged_units"] == 1 and not h["converged"] and h["downtime_s"] > 0
