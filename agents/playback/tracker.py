@@ -32,8 +32,7 @@ from typing import Literal
 
 import numpy as np
 
-from agents.algorithms.csgp import csgp_step
-from agents.algorithms.refine import RefineOptions, refine_step
+from agents.algorithms.refine import RefineOptions
 from agents.sets import LambertianSets, build_sets
 from agents.unit_links import UnitLinks, build_unit_links
 from channel.network import Network
@@ -129,16 +128,30 @@ class EpochSolver:
     z : (units, 2) m the current estimates of every unit (rows and neighbours; the caller
     writes the neighbours' x^(n) into ``self.z`` before ``step(n)`` where they change);
     first : (rows,) bool, vehicles at their first fix (larger CSGP budget).
+
+    Each row's update is compiled (``agents.playback.kernel``): the CSGP step is
+    ``agents.batched.kernel.unit_update`` and the refinement round ``refine_round``, one row at a
+    time, so that the local engine (all rows) and a Zenoh agent (its own row) make the same
+    arithmetic. The numpy step functions they mirror are ``csgp_step`` and ``refine_step``.
     """
 
     def __init__(self, problem: EpochProblem, rows: np.ndarray, z: np.ndarray, first: np.ndarray,
                  options: TrackerOptions) -> None:
+        from agents.batched.kernel import fused_args  # numba loads only when a solver runs
+        from agents.playback.kernel import refine_constants, row_tables
+
         self.problem, self.rows, self.options = problem, np.asarray(rows, np.intp), options
         self.z = np.array(z, dtype=float)[None]  # (1, units, 2)
         self.csgp_budget = np.where(first, options.first_iterations, options.iterations)
         self.budget = options.budget(first)
         self._lam = np.full((1, len(self.rows)), options.lambda0)
         self._mu = np.zeros((1, len(self.rows), 2))  # each row's CSGP estimate, the refinement's anchor
+        sets, units = problem.sets, self.z.shape[1]
+        self._args = fused_args(sets, np.zeros((1, units, sets.dim)), np.zeros((1, units, 1)), np.arange(1),
+                                np.zeros(1, np.int64), np.zeros(1, np.int64), algorithm="csgp",
+                                schedule="synchronous", beta=options.beta, xi=options.xi)
+        self._tables = None if problem.links is None else row_tables(problem.links)
+        self._constants = refine_constants(options.refine)
 
     @property
     def iterations(self) -> int:
@@ -147,21 +160,24 @@ class EpochSolver:
 
     def step(self, n: int) -> None:
         """Iteration n of every row whose budget is not spent, all from the iterates x^(n)."""
+        from agents.batched.kernel import unit_update
+        from agents.playback.kernel import refine_round
+
         active = self.budget > n
         csgp = active & (n < self.csgp_budget)
         refine = active & ~csgp
-        positions = self.problem.sets.full_positions(self.z)  # x^(n) of everyone, before any update
-        x_new = self.z[:, self.rows].copy()
-        if csgp.any():
-            r = csgp_step(self.problem.sets, self.rows[csgp], x_new[:, csgp], positions, self._lam[:, csgp],
-                          beta=self.options.beta, xi=self.options.xi)
-            ok = np.all(np.isfinite(r.x), axis=-1)
-            x_new[:, csgp] = np.where(ok[..., None], r.x, x_new[:, csgp])
-            self._lam[:, csgp] = r.lam
+        positions = np.ascontiguousarray(self.problem.sets.full_positions(self.z)[0])  # x^(n) of everyone
+        x_new = self.z[0, self.rows].copy()
+        lam = self._lam[0]
+        for i in np.flatnonzero(csgp).tolist():  # Alg. 5, one row at a time
+            x, lam_i, _ = unit_update(self._args, positions, self.rows[i], x_new[i], lam[i:i + 1])
+            if np.all(np.isfinite(x)):
+                x_new[i] = x
+            lam[i] = lam_i[0]
         if refine.any():
-            anchor = refine & (n == self.csgp_budget)  # the CSGP stage just ended for these
-            self._mu[:, anchor] = x_new[:, anchor]
-            r = refine_step(self.problem.links, self.rows[refine], x_new[:, refine], self._mu[:, refine],
-                            positions, None, room=UNBOUNDED, opts=self.options.refine)
-            x_new[:, refine] = r.x
-        self.z[:, self.rows] = x_new
+            mu = self._mu[0]
+            for i in np.flatnonzero(refine).tolist():
+                if n == self.csgp_budget[i]:  # the CSGP stage just ended for this row: its anchor
+                    mu[i] = x_new[i]
+                x_new[i] = refine_round(self._tables, self.rows[i], x_new[i], mu[i], positions, self._constants)
+        self.z[0, self.rows] = x_new
