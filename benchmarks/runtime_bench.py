@@ -3,10 +3,18 @@
 For each N (agents) on a generated grid scenario (``coordinator.scenario.grid``: a grid of ceiling
 LEDs, units at random, each hearing its k = 4 nearest neighbours), synchronous schedule, a fixed
 number of rounds: rounds per second, per-round latency (median, p99), messages and estimate bytes
-per agent per round, and the peak RSS. Engines: Zenoh in tasks (N = 2, 20, 100, 200), Zenoh in
-processes (N = 2, 20), and the local engine (every N); plus the ratio zenoh/local of the median
-round latency. Every configuration runs in a fresh interpreter so that its peak memory is its own.
-Figures are printed and returned, never asserted. It is registered as the ``runtime`` entry point of ``vlpnet.bench`` in pyproject.toml.
+per agent per round, and the peak RSS. Engines, side by side in one run:
+- ``local``: the in-process engine (the compiled update, its default) and ``local-steps`` (the
+  numpy step functions, the engine's reference path);
+- ``tasks``: every agent an asyncio task of one process, on one shared Zenoh session;
+- ``workers``: the agents spread over 2 worker processes (``--processes 2``);
+- ``processes``: one OS process per node (small N);
+- ``floor``: the transport alone (``benchmarks.transport_floor``: the same sessions,
+  subscriptions and payload size, puts and callbacks only).
+Ratios of the median round: each Zenoh engine over the local engine, over its step functions, and
+over the floor. Every configuration runs in a fresh interpreter so that its peak memory is its own.
+Figures are printed and returned, never asserted. It is registered as the ``runtime`` entry point
+of ``vlpnet.bench`` in pyproject.toml.
 
     python -m benchmarks.runtime_bench [--quick] [--json FILE]
 """
@@ -26,9 +34,11 @@ import numpy as np
 __all__ = ["run", "add_arguments", "measure_one"]
 
 TASK_UNITS = (2, 20, 100, 200)
+WORKER_UNITS = (20, 200)
 PROCESS_UNITS = (2, 20)
+WORKERS = 2
 ROUNDS = 50
-QUICK = {"tasks": (2, 20), "processes": (2,), "rounds": 10}
+QUICK = {"tasks": (2, 20), "workers": (20,), "processes": (2,), "rounds": 10}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -65,15 +75,18 @@ def measure_one(engine: str, units: int, rounds: int) -> dict[str, Any]:
     stamps: list[float] = []
     out: dict[str, Any] = {"engine": engine, "units": units}
     start = time.perf_counter()
-    if engine == "local":
-        from coordinator.run.runner import RunSpec, run_local
+    if engine in ("local", "local-steps"):
+        _local_rounds(sc, "fused" if engine == "local" else "steps", stamps)
+    elif engine == "floor":
+        from benchmarks.transport_floor import measure_floor
 
-        run_local(sc, RunSpec(record_history=False), progress=lambda n, total: stamps.append(time.perf_counter()))
+        out.update(measure_floor(sc, rounds))
     else:
         from coordinator.distributed.launch import LaunchOptions, run_distributed
 
-        dist = run_distributed(sc, options=LaunchOptions(processes=engine == "processes", timeout_s=1800,
-                                                         ready_timeout_s=900),
+        options = LaunchOptions(processes=engine == "processes", workers=WORKERS if engine == "workers" else 0,
+                                timeout_s=1800, ready_timeout_s=900)
+        dist = run_distributed(sc, options=options,
                                progress=lambda n, total, alive, msgs: stamps.append(time.perf_counter()))
         done = dist.outcome.result.iterations[0]
         sent = np.array([u["sent"] for u in dist.units.values()], float)
@@ -82,13 +95,30 @@ def measure_one(engine: str, units: int, rounds: int) -> dict[str, Any]:
                    received_per_agent_round=float(np.mean([u["received"] for u in dist.units.values()]) / max(done, 1)),
                    bytes_per_agent_round=float(sent.mean() / max(done, 1) * est_bytes), est_payload_bytes=est_bytes)
     out["wall_s"] = time.perf_counter() - start
-    out.update(_latencies(stamps))
+    if engine != "floor":
+        out.update(_latencies(stamps))
     rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     out["peak_rss_mb"] = rss_kb / 1024.0
     if engine == "processes":
         out["peak_child_rss_mb"] = child_kb / 1024.0  # the largest single node process
     return out
+
+
+def _local_rounds(sc: Any, kernel: str, stamps: list[float]) -> None:
+    """The local engine's rounds on the scenario's problem, with the kernel asked for."""
+    from agents.batched.engine import EngineOptions, run_engine
+    from agents.sets import build_sets
+    from coordinator.run.runner import RunSpec, resolve_run, starting_points
+
+    run = resolve_run(sc, RunSpec())
+    measurements, z0 = starting_points(sc, run.seed, 1)
+    algo = sc.algorithm
+    sets = build_sets(sc.network(), measurements, heights=sc.heights if sc.dimension == 2 else None,
+                      cooperative=run.cooperative, eps=algo.epsilon)
+    opts = EngineOptions(algorithm=run.algorithm, schedule=algo.schedule, lambda0=algo.lambda0, xi=algo.xi,
+                         beta=algo.beta, delta=algo.delta, max_iterations=algo.max_iterations, kernel=kernel)
+    run_engine(sets, z0, opts, progress=lambda n, running: stamps.append(time.perf_counter()))
 
 
 def _isolated(engine: str, units: int, rounds: int) -> dict[str, Any]:
@@ -108,31 +138,42 @@ def run(console: Any = None, *, trials: Any = None, quick: bool = False, rounds:
     say = console.print if console is not None else print
     rounds = rounds or (QUICK["rounds"] if quick else ROUNDS)
     tasks = QUICK["tasks"] if quick else TASK_UNITS
+    workers = QUICK["workers"] if quick else WORKER_UNITS
     procs = QUICK["processes"] if quick else PROCESS_UNITS
-    plan = [("local", n) for n in tasks] + [("tasks", n) for n in tasks] + [("processes", n) for n in procs]
+    plan = ([(e, n) for n in tasks for e in ("local", "local-steps", "floor", "tasks")]
+            + [("workers", n) for n in workers] + [("processes", n) for n in procs])
     rows = []
     for engine, n in plan:
         row = _isolated(engine, n, rounds)
         rows.append(row)
         say(_line(row))
-    local = {r["units"]: r for r in rows if r["engine"] == "local" and "error" not in r}
-    out: dict[str, Any] = {"runtime_rounds": rounds}
+    out: dict[str, Any] = {"runtime_rounds": rounds, "runtime_workers": WORKERS}
+    by = {(r["engine"], r["units"]): r for r in rows if "error" not in r}
     for r in rows:
-        prefix = f"runtime_{r['engine']}_n{r['units']}_"
+        prefix = f"runtime_{r['engine'].replace('-', '_')}_n{r['units']}_"
         out.update({prefix + k: v for k, v in r.items() if k not in ("engine", "units")})
-        if r["engine"] != "local" and "error" not in r and r["units"] in local:
-            ratio = r["round_median_ms"] / local[r["units"]]["round_median_ms"]
-            out[f"runtime_ratio_{r['engine']}_local_n{r['units']}"] = ratio
-            say(f"ratio {r['engine']}/local N={r['units']}: {ratio:.1f}x median round latency")
+    for (engine, n), r in sorted(by.items(), key=lambda item: (item[0][1], item[0][0])):
+        if engine not in ("tasks", "workers", "processes"):
+            continue
+        parts = []
+        for base in ("local", "local-steps", "floor"):
+            if (base, n) in by:
+                ratio = r["round_median_ms"] / by[(base, n)]["round_median_ms"]
+                out[f"runtime_ratio_{engine}_{base.replace('-', '_')}_n{n}"] = ratio
+                parts.append(f"{ratio:.1f}x {base}")
+        say(f"{engine} N={n}: median round " + ", ".join(parts))
     return out
 
 
 def _line(r: dict[str, Any]) -> str:
     if "error" in r:
-        return f"{r['engine']:9s} N={r['units']:4d}  failed: {r['error']}"
+        return f"{r['engine']:11s} N={r['units']:4d}  failed: {r['error']}"
+    if r["engine"] == "floor":
+        return (f"{'floor':11s} N={r['units']:4d}  median {r['round_median_ms']:8.2f} ms  put {r['put_us']:.1f} us"
+                f"  {r['deliveries_per_round']} deliveries/round")
     extra = (f"  {r['messages_per_agent_round']:.2f} msg and {r['bytes_per_agent_round']:.0f} B sent/agent/round,"
              f" {r['received_per_agent_round']:.2f} msg received" if "messages_per_agent_round" in r else "")
-    return (f"{r['engine']:9s} N={r['units']:4d}  {r['rounds_per_s']:8.1f} rounds/s  median {r['round_median_ms']:8.2f} ms"
+    return (f"{r['engine']:11s} N={r['units']:4d}  {r['rounds_per_s']:8.1f} rounds/s  median {r['round_median_ms']:8.2f} ms"
             f"  p99 {r['round_p99_ms']:8.2f} ms  peak RSS {r['peak_rss_mb']:.0f} MB{extra}")
 
 

@@ -52,6 +52,7 @@ def free_loopback_endpoint() -> str:
 @dataclass(frozen=True)
 class LaunchOptions:
     processes: bool = False  # one OS process per node instead of asyncio tasks
+    workers: int = 0  # K > 0: the agents spread over K worker processes (medium and beacons as tasks)
     run_id: str | None = None  # default: a random id
     listen: tuple[str, ...] = ()  # hub endpoints; default: a free loopback port
     connect: tuple[str, ...] = ()  # routers the hub connects to (e.g. a zenohd)
@@ -59,13 +60,19 @@ class LaunchOptions:
     timeout_s: float = 600.0  # wall-clock limit of the iterations
     ready_timeout_s: float = 60.0  # how long to wait for every agent to be ready
 
+    def __post_init__(self) -> None:
+        if self.workers < 0:
+            raise ValueError(f"workers must be >= 0, got {self.workers}")
+        if self.workers and self.processes:
+            raise ValueError("choose one process per node or K worker processes, not both")
+
 
 @dataclass(frozen=True, eq=False)
 class DistributedOutcome:
     outcome: RunOutcome
     run_id: str
     endpoints: tuple[str, ...]
-    mode: str  # "tasks" | "processes"
+    mode: str  # "tasks" | "processes" | "workers:K"
     units: dict[str, dict[str, Any]]  # per unit: messages, downtime, losses, rejoins
     faults: list[dict[str, Any]]  # what was injected, when
     messages: dict[str, int]
@@ -188,7 +195,7 @@ async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress:
     try:
         async with asyncio.TaskGroup() as nodes:
             sup = Supervisor(s.run_id, s.listen[0], lease_ms=scenario.spec.comms.lease_ms, processes=opts.processes,
-                             tg=nodes)
+                             tg=nodes, workers=opts.workers)
             faults = _Faults(scenario, sup, s.collector.t0)
             _start_nodes(sup, scenario, s.run.seed, s.collector.specs, set(opts.remote))
             reason, rounds = "cancelled", None
@@ -276,6 +283,10 @@ async def _round_faults(faults: _Faults, collector: Collector, n: int) -> None:
             await faults.at(u, n)
 
 
+def _mode(opts: LaunchOptions) -> str:
+    return "processes" if opts.processes else f"workers:{opts.workers}" if opts.workers else "tasks"
+
+
 def _start_nodes(sup: Supervisor, scenario: Scenario, seed: int, specs: dict, remote: set[str]) -> None:
     """Medium, beacons, agents; with processes, the medium's process also runs the beacons.
 
@@ -332,5 +343,5 @@ def _outcome(s: _Setup, end: _End) -> DistributedOutcome:
     messages = {k: sum(v[k] for v in units.values()) for k in ("sent", "received", "dropped", "invalid")}
     messages["invalid"] += s.collector.invalid_other + sum(v["invalid_at_coordinator"] for v in units.values())
     return DistributedOutcome(outcome=run_outcome(s.scenario, s.run, result, s.z0, end.wall_s), run_id=s.run_id,
-                              endpoints=s.listen, mode="processes" if s.opts.processes else "tasks", units=units,
+                              endpoints=s.listen, mode=_mode(s.opts), units=units,
                               faults=end.faults, messages=messages, errors=end.errors, stop_reason=end.reason)

@@ -24,7 +24,7 @@ from channel.service import Medium
 if TYPE_CHECKING:
     from coordinator.scenario.model import Scenario
 
-__all__ = ["run_node", "node_process", "medium_of", "medium_for", "BEACON_PERIOD_S"]
+__all__ = ["run_node", "node_process", "die_with_parent", "medium_of", "medium_for", "BEACON_PERIOD_S"]
 BEACON_PERIOD_S = 0.2
 
 
@@ -93,7 +93,7 @@ async def run_node(role: str, bus: Bus, run_id: str, node: Any, *, incarnation: 
         await bus.aclose()
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     """Ask Linux to SIGKILL this process when its parent dies (no orphans after a crash)."""
     if sys.platform.startswith("linux"):
         import ctypes
@@ -112,7 +112,7 @@ def node_process(role: str, run_id: str, node_id: str, endpoint: str, lease_ms: 
     SIGINT is ignored (the coordinator ends the run with ctl/stop); SIGTERM cancels the nodes,
     which closes their sessions.
     """
-    _die_with_parent()
+    die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def bus() -> ZenohBus:

@@ -1,6 +1,7 @@
-"""Starts, kills, freezes and restarts the nodes of one distributed run, as asyncio tasks (sharing
-one Zenoh session, on which each declares its own publishers, subscribers and liveliness token)
-or as OS processes started with the ``spawn`` method.
+"""Starts, kills, freezes and restarts the nodes of one distributed run: as asyncio tasks (sharing
+one Zenoh session, on which each declares its own publishers, subscribers and liveliness token),
+as OS processes started with the ``spawn`` method (one per node), or with the agents spread over K
+worker processes (``coordinator.distributed.workers``) and the medium and beacons as tasks.
 
 Faults: a crash is a cancelled task (its bus undeclares its entities, liveliness drops at once) or SIGKILL;
 a freeze is SIGSTOP, noticed when the Zenoh lease expires. A task cannot be stopped from outside,
@@ -22,6 +23,7 @@ from typing import Any
 from agents.net.bus import ZenohBus, ZenohSession, zenoh_config
 from agents.net.runtime import Agent
 from coordinator.distributed.nodes import node_process, run_node
+from coordinator.distributed.workers import WorkerPool
 
 __all__ = ["Supervisor"]
 
@@ -35,18 +37,24 @@ class _Handle:
     agent: Agent | None = None
     process: multiprocessing.process.BaseProcess | None = None
     incarnation: int = 0
+    in_worker: bool = False  # an agent hosted by a worker process
     history: list[dict] = field(default_factory=list)
 
 
 class Supervisor:
     """The nodes of one run; every node task lives in the caller's TaskGroup."""
 
-    def __init__(self, run_id: str, endpoint: str, *, lease_ms: int, processes: bool, tg: asyncio.TaskGroup) -> None:
+    def __init__(self, run_id: str, endpoint: str, *, lease_ms: int, processes: bool, tg: asyncio.TaskGroup,
+                 workers: int = 0) -> None:
         self.run_id, self.endpoint, self.lease_ms, self.processes, self.tg = run_id, endpoint, lease_ms, processes, tg
         self.handles: dict[str, _Handle] = {}
         self.errors: dict[str, str] = {}
         self._ctx = multiprocessing.get_context("spawn")
         self._session: ZenohSession | None = None  # the in-process nodes' shared session
+        self._pool = WorkerPool(workers, run_id, endpoint, lease_ms, self._record_error) if workers else None
+
+    def _record_error(self, name: str, text: str) -> None:
+        self.errors[name] = text
 
     async def _guard(self, name: str, coro) -> None:
         """Run a node; its failure is recorded, never allowed to end the run."""
@@ -58,8 +66,11 @@ class Supervisor:
             self.errors[name] = f"{type(exc).__name__}: {exc}"
 
     def start(self, name: str, role: str, node: Any, payload: dict, incarnation: int = 0) -> None:
-        h = _Handle(role, node, payload, incarnation=incarnation)
+        h = _Handle(role, node, payload, incarnation=incarnation, in_worker=role == "agent" and self._pool is not None)
         self.handles[name] = h
+        if h.in_worker:
+            self._pool.start(name, incarnation)
+            return
         if self.processes:
             h.process = self._ctx.Process(
                 target=node_process, name=f"vlpnet-{role}-{name}",
@@ -85,7 +96,9 @@ class Supervisor:
 
     def _hit(self, name: str, sig: int, in_process: Callable[[_Handle], None]) -> None:
         h = self.handles[name]
-        if h.process is not None:
+        if h.in_worker:
+            (self._pool.kill if sig == signal.SIGKILL else self._pool.freeze)(name)
+        elif h.process is not None:
             if h.process.is_alive():
                 os.kill(h.process.pid, sig)
         else:
@@ -124,6 +137,9 @@ class Supervisor:
                 t.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)  # their buses close before the session
         procs = [h.process for h in self.handles.values() if h.process is not None]
+        if self._pool is not None:
+            self._pool.close()
+            procs += self._pool.processes
         while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
             await asyncio.sleep(0.02)
         for p in procs:

@@ -24,12 +24,16 @@ from coordinator.scenario.model import Scenario
 
 __all__ = ["add_zenoh_args", "run_zenoh"]
 
+PER_NODE = "per-node"  # --processes without K
+
 
 def add_zenoh_args(p: argparse.ArgumentParser) -> None:
     """The options of the zenoh engine (ignored by the local one)."""
     g = p.add_argument_group("zenoh engine (--engine zenoh)")
-    g.add_argument("--processes", action="store_true",
-                   help="one OS process per agent (and one for the medium and beacons) instead of asyncio tasks")
+    g.add_argument("--processes", nargs="?", type=int, const=PER_NODE, metavar="K",
+                   help="--processes K: spread the agents over K worker processes, each with one Zenoh session; "
+                        "--processes alone: one OS process per agent (and one for the medium and beacons); "
+                        "default: every node an asyncio task of this process")
     g.add_argument("--run-id", help="key prefix vlpnet/<run-id>/ (default: random); hand-run nodes need it")
     g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
                    help="hub endpoint, e.g. tcp/198.18.0.1:7447 (default: a free tcp/127.0.0.1 port; repeatable)")
@@ -74,7 +78,11 @@ def run_zenoh(args: argparse.Namespace, scenario: Scenario, spec: RunSpec, out: 
     if unknown:
         raise BadInput(f"--remote {unknown[0]!r}: not a unit, an anchor or 'medium'")
     try:
-        options = LaunchOptions(processes=args.processes, run_id=args.run_id, listen=tuple(args.listen),
+        if args.processes not in (None, PER_NODE) and args.processes < 1:
+            raise BadInput(f"--processes K needs K >= 1, got {args.processes}")
+        workers = 0 if args.processes in (None, PER_NODE) else args.processes
+        options = LaunchOptions(processes=args.processes == PER_NODE, workers=workers, run_id=args.run_id,
+                                listen=tuple(args.listen),
                                 connect=tuple(args.connect), remote=tuple(args.remote), timeout_s=args.timeout, ready_timeout_s=args.ready_timeout)
         with _progress(console, not args.quiet and console.is_terminal) as tick:
             dist = run_distributed(scenario, spec, options, progress=tick)
