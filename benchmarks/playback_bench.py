@@ -38,18 +38,20 @@ def run(args: argparse.Namespace | None = None) -> dict:
     tr = scenario.trajectories()
     if epochs:
         tr = tr.take_epochs(epochs)
+    processes = int(getattr(args, "processes", 0) or 0)
     factory = {}
     if engine == "zenoh":
-        from coordinator.playback.zenoh_engine import zenoh_engine
+        from coordinator.playback.zenoh_engine import zenoh_engine_factory
 
-        factory = {"engine_factory": zenoh_engine, "engine_name": "zenoh"}
+        factory = {"engine_factory": zenoh_engine_factory(processes=processes), "engine_name": "zenoh"}
     pb = Playback(scenario, tr, modes=(True, False) if both else (True,), **factory)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     pb.run()
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     simulated = float(tr.times_s[-1] - tr.times_s[0])
     return {
-        "suite": "playback", "engine": engine, "scenario": scenario.name, "vehicles": len(tr.vehicle_ids), "epochs": pb.epochs_done,
+        "suite": "playback", "engine": engine, "processes": processes if engine == "zenoh" else None,
+        "scenario": scenario.name, "vehicles": len(tr.vehicle_ids), "epochs": pb.epochs_done,
         "modes": len(pb.modes), "simulated_s": simulated, "wall_s": wall, "cpu_s": cpu,
         "epochs_per_s": pb.epochs_done / wall, "realtime_factor": simulated / wall,
         "realtime_factor_cpu": simulated / cpu if cpu > 0 else None,
@@ -91,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", help="playback scenario (default: scenarios/highway.toml)")
     p.add_argument("--engine", choices=("local", "zenoh"), default="local",
                    help="local: batched in this process; zenoh: one asyncio agent per vehicle over Zenoh")
+    p.add_argument("--processes", type=int, default=0, help="zenoh: worker processes hosting the agents (0: this one)")
     print(json.dumps(run(p.parse_args(argv)), indent=2))
     return 0
 

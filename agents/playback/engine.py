@@ -116,8 +116,7 @@ class LocalPlaybackEngine:
         problem = epoch_problem(net, epoch.measurements, epoch.sigma_w, known & ~new, self.options)
         rows = np.flatnonzero(known & problem.has_links)
         solver = EpochSolver(problem, rows, np.where(known[:, None], self._estimate, 0.0), new[rows], self.options)
-        for n in range(solver.iterations):  # the iterations are the algorithm; each one is batched
-            solver.step(n)
+        solver.run()  # the synchronous iterations of every row, in one compiled call (agents.playback.kernel)
         self._estimate[rows] = solver.z[0, rows]
         n_iter = solver.iterations
         return EpochOutput(estimate=self._estimate.copy(), started=started, stopped=stopped, iterations=n_iter)

@@ -28,9 +28,10 @@ import numpy as np
 from numba import njit
 
 from agents.algorithms.refine import RefineOptions
+from agents.batched.kernel import unit_update
 from agents.unit_links import UnitLinks
 
-__all__ = ["RowTables", "row_tables", "refine_round", "REFINE_CONSTANTS"]
+__all__ = ["RowTables", "row_tables", "empty_tables", "refine_round", "refine_constants", "step_rows", "run_rows"]
 
 
 class RowTables(NamedTuple):
@@ -71,8 +72,6 @@ def refine_constants(opts: RefineOptions) -> np.ndarray:
     return np.array([opts.jacobi_damping, opts.backtracks, g.max_condition, g.region_sigmas, g.max_nonlinearity,
                      opts.inner_iterations], float)
 
-
-REFINE_CONSTANTS = refine_constants(RefineOptions(outgoing_links=True, schedule="synchronous", grid_step_m=None))
 
 _inner = njit(cache=True, inline="always")
 
@@ -252,3 +251,43 @@ def refine_round(t, j, z, mu, pos, k):
     out = np.empty(2)
     out[0], out[1] = (x0, x1) if ok else (mu[0], mu[1])
     return out
+
+
+def empty_tables(units: int) -> RowTables:
+    """Tables without links (plain CSGP: no refinement rounds), so that ``step_rows`` has one signature."""
+    z = lambda *tail: np.zeros((units, 1, *tail))  # noqa: E731
+    return RowTables(valid=np.zeros((units, 1), np.bool_), sign=z(), other=np.full((units, 1), -1, np.int64),
+                     geo=z(12), par=z(3), p_hat=z(), sigma=np.ones((units, 1)), heights=np.zeros(units))
+
+
+@njit(cache=True)
+def step_rows(args, tables, k, pos, rows, csgp_budget, budget, n, x, lam, mu):
+    """Iteration n of every row i of ``rows`` whose budget is not spent, from the positions pos
+    (units, 3) of x^(n): a CSGP step (``unit_update``) while n < csgp_budget[i], then refinement
+    rounds anchored at the CSGP estimate. x (rows, 2), lam (rows,) and mu (rows, 2) in place."""
+    for i in range(rows.shape[0]):
+        if budget[i] <= n:
+            continue
+        j = rows[i]
+        if n < csgp_budget[i]:
+            xo, lo, _evals = unit_update(args, pos, j, x[i], lam[i:i + 1])
+            if math.isfinite(xo[0]) and math.isfinite(xo[1]):
+                x[i, 0], x[i, 1] = xo[0], xo[1]
+            lam[i] = lo[0]
+        else:
+            if n == csgp_budget[i]:  # the CSGP stage just ended for this row: its anchor
+                mu[i, 0], mu[i, 1] = x[i, 0], x[i, 1]
+            xo = refine_round(tables, j, x[i], mu[i], pos, k)
+            x[i, 0], x[i, 1] = xo[0], xo[1]
+
+
+@njit(cache=True)
+def run_rows(args, tables, k, pos, rows, csgp_budget, budget, n0, n1, x, lam, mu, history):
+    """Iterations n0 .. n1 - 1 of ``step_rows`` with nobody but the rows moving (the units that
+    are not rows keep their positions in pos); history[n - n0] = x^(n+1) of the rows. pos is
+    updated with the rows' iterates, as ``EpochSolver.step`` would between the steps."""
+    for n in range(n0, n1):
+        step_rows(args, tables, k, pos, rows, csgp_budget, budget, n, x, lam, mu)
+        for i in range(rows.shape[0]):
+            pos[rows[i], 0], pos[rows[i], 1] = x[i, 0], x[i, 1]
+            history[n - n0, i, 0], history[n - n0, i, 1] = x[i, 0], x[i, 1]

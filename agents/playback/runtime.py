@@ -44,7 +44,9 @@ from agents.net.resend import backoff
 from agents.net.waiting import Changes
 from agents.playback.odometry import dead_reckon
 from agents.playback.tracker import EpochSolver, TrackerOptions, epoch_problem
-from agents.playback.wire import HEARD_FIELDS, PlayKeys, decode_play, decode_track, encode_track, vehicle_name
+from agents.playback.wire import (
+    HEARD_FIELDS, PlayKeys, decode_play, decode_track, encode_estimate, encode_track, vehicle_name,
+)
 from agents.net.wire import Keys, WireError
 from anchors.initialisation import strongest_led
 from channel.network import Network
@@ -113,7 +115,9 @@ class PlaybackAgent:
         self._played = -1  # the last epoch played
         self._history: list[np.ndarray | None] = []  # this epoch's iterates so far
         self._final_now = False
-        self._fresh = asyncio.Event()  # a new iterate went out: the re-sender starts over
+        self._time = 0.0  # the time of the epoch played (s)
+        self._estimate: bytes | None = None  # the last epoch's final estimate, as sent
+        self._sent_seq, self._sent_at = 0, 0.0  # new iterates sent, and when the last one went out
         self.waiting: str | None = None  # what _until waits for (or waited for when it timed out)
 
     # --- receiving -----------------------------------------------------------------------------
@@ -173,34 +177,59 @@ class PlaybackAgent:
     def _publish(self, epoch: int, n: int, x: np.ndarray | None, final: bool) -> None:
         if n == len(self._history):
             self._history.append(None if x is None else x.copy())
+        self._sent(epoch, encode_track(self.unit, epoch, n, x, final, heard=self._heard_out if n == 0 else None), final)
+
+    def _publish_run(self, epoch: int, xs: np.ndarray) -> None:
+        """The epoch's remaining iterates xs (n, 2), computed at once, in one final message with the
+        history and the links heard: like a re-send, it stands for every message of the epoch (a
+        neighbour whose subscription missed x^(0) finds both in it)."""
+        self._history.extend(x.copy() for x in xs)
+        self._sent(epoch, encode_track(self.unit, epoch, len(self._history) - 1, self._history[-1], True,
+                                       self._history, self._heard_out), True)
+
+    def _sent(self, epoch: int, message: bytes, final: bool) -> None:
         self._final_now = final
-        self.bus.publish(self.play_keys.track(self.unit), encode_track(self.unit, epoch, n, x, final, heard=self._heard_out if n == 0 else None))
+        self.bus.publish(self.play_keys.track(self.unit), message)
         self.counters["sent"] += 1
-        self._fresh.set()
+        self._sent_seq += 1
+        self._sent_at = asyncio.get_running_loop().time()
+        if final:  # the epoch's result, for the coordinator and any live listener
+            self._estimate = encode_estimate(self.unit, epoch, self._time, len(self._history) - 1, self._history[-1])
+            self._publish_estimate()
+
+    def _publish_estimate(self) -> None:
+        self.bus.publish(self.play_keys.estimate(self.unit), self._estimate, critical=True)
+        self.counters["sent"] += 1
 
     async def _resender(self) -> None:
         """RESEND_S after the last new iterate, the latest one again with the epoch's history; then
         at doubling intervals up to RESEND_MAX_S until a new iterate goes out.
 
-        It must outlive any failed send (a congested or reconnecting session): a resender that
-        died silently would leave a lost iterate lost and its neighbours waiting."""
-        delays = resend_delays()
+        It sleeps until the last new iterate is RESEND_S old and looks again (a new iterate does
+        not wake it: at 13-200 iterates an epoch that would be a task switch each). It must
+        outlive any failed send (a congested or reconnecting session): a resender that died
+        silently would leave a lost iterate lost and its neighbours waiting."""
+        loop = asyncio.get_running_loop()
+        delays, seen = resend_delays(), self._sent_seq
+        due = self._sent_at + next(delays)
         while True:
-            self._fresh.clear()
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(next(delays)):
-                    await self._fresh.wait()
-            if self._fresh.is_set():
-                delays = resend_delays()
-            elif self._history:
-                n = len(self._history) - 1
-                try:
-                    self.bus.publish(self.play_keys.track(self.unit), encode_track(
-                        self.unit, self._played, n, self._history[-1], self._final_now, self._history,
-                        self._heard_out))
-                    self.counters["sent"] += 1
-                except Exception:  # noqa: BLE001 - counted; the next period tries again
-                    self.counters["send_failed"] += 1
+            await asyncio.sleep(max(0.0, due - loop.time()))
+            if self._sent_seq != seen:  # something new went out meanwhile: start over from it
+                delays, seen = resend_delays(), self._sent_seq
+                due = self._sent_at + next(delays)
+                continue
+            if not self._history:
+                due = loop.time() + next(delays)
+                continue
+            n = len(self._history) - 1
+            try:
+                self.bus.publish(self.play_keys.track(self.unit), encode_track(
+                    self.unit, self._played, n, self._history[-1], self._final_now, self._history,
+                    self._heard_out))
+                self.counters["sent"] += 1
+            except Exception:  # noqa: BLE001 - counted; the next period tries again
+                self.counters["send_failed"] += 1
+            due = loop.time() + next(delays)
 
     def _follow(self, epoch: int, heard: np.ndarray) -> None:
         """Subscribe to the iterates of the vehicles heard in this epoch; drop those not heard for
@@ -228,19 +257,21 @@ class PlaybackAgent:
         """Play every new epoch input as it arrives."""
         while True:
             e = await self._inputs.get()
-            if e["epoch"] <= self._played:  # a re-sent input
+            if e["epoch"] <= self._played:  # a re-sent input: the coordinator has not seen the estimate
+                if e["epoch"] == self._played and self._final_now and self._estimate is not None:
+                    self._publish_estimate()
                 continue
             for slot in [s for s in self._iterates if s[0] < e["epoch"]]:  # older epochs are done
                 self._iterates.pop(slot)
                 self._final.pop(slot, None)
                 self._heard.pop(slot, None)
-            self._played, self._history = e["epoch"], []
+            self._played, self._history, self._time, self._final_now = e["epoch"], [], e["time"], False
             await self._epoch(e)
 
     async def _epoch(self, e: dict) -> None:
         opts, k = self.options, e["epoch"]
-        net, neighbours, _ = local_link_network(e)
         tx = e["tx"]
+        net, neighbours, _ = local_link_network(e)
         coop = tx >= 0
         if opts.cooperative:
             self._follow(k, neighbours)
@@ -262,7 +293,11 @@ class PlaybackAgent:
                               f"x^(0) of {', '.join(vehicle_name(int(i)) for i in neighbours)}")
             known = [int(i) for i in neighbours if self._iterate(k, int(i), 0)[1] is not None]
         back = [(i, h[h[:, 0] == self.index]) for i in known if (h := self._heard.get((k, i))) is not None]
-        net, neighbours, links = local_link_network(e, back)
+        back = [(i, h) for i, h in back if len(h)]
+        if back:
+            net, neighbours, links = local_link_network(e, back)
+        else:
+            links = {"rss": e["rss"], "sigma": e["sigma"], "broadcast": np.zeros(len(tx), bool)}
         local = {i: 1 + int(np.searchsorted(neighbours, i)) for i in known}
         settled = np.zeros(net.n_units, bool)
         settled[list(local.values())] = True
@@ -273,6 +308,11 @@ class PlaybackAgent:
         z = np.zeros((net.n_units, 2))
         z[0] = self.estimate
         solver = EpochSolver(problem, np.array([0]), z, np.array([new]), opts)
+        if not known:  # nobody's iterate comes in between: every iteration at once, one message
+            h = solver.run()[:, 0]
+            self._publish_run(k, h)
+            self.estimate = solver.z[0, 0].copy()
+            return
         for n in range(solver.iterations):
             if known:  # the round barrier: every neighbour's x^(n)
                 await self._until(lambda: all(self._iterate(k, i, n)[0] for i in known),

@@ -138,20 +138,22 @@ class EpochSolver:
     def __init__(self, problem: EpochProblem, rows: np.ndarray, z: np.ndarray, first: np.ndarray,
                  options: TrackerOptions) -> None:
         from agents.batched.kernel import fused_args  # numba loads only when a solver runs
-        from agents.playback.kernel import refine_constants, row_tables
+        from agents.playback.kernel import empty_tables, refine_constants, row_tables
 
-        self.problem, self.rows, self.options = problem, np.asarray(rows, np.intp), options
+        self.problem, self.rows, self.options = problem, np.asarray(rows, np.int64), options
         self.z = np.array(z, dtype=float)[None]  # (1, units, 2)
-        self.csgp_budget = np.where(first, options.first_iterations, options.iterations)
-        self.budget = options.budget(first)
+        self.csgp_budget = np.where(first, options.first_iterations, options.iterations).astype(np.int64)
+        self.budget = options.budget(first).astype(np.int64)
         self._lam = np.full((1, len(self.rows)), options.lambda0)
         self._mu = np.zeros((1, len(self.rows), 2))  # each row's CSGP estimate, the refinement's anchor
         sets, units = problem.sets, self.z.shape[1]
         self._args = fused_args(sets, np.zeros((1, units, sets.dim)), np.zeros((1, units, 1)), np.arange(1),
                                 np.zeros(1, np.int64), np.zeros(1, np.int64), algorithm="csgp",
                                 schedule="synchronous", beta=options.beta, xi=options.xi)
-        self._tables = None if problem.links is None else row_tables(problem.links)
+        self._tables = empty_tables(units) if problem.links is None else row_tables(problem.links)
         self._constants = refine_constants(options.refine)
+        self._pos = np.zeros((units, 3))  # x^(n) of everyone with the known heights
+        self._pos[:, 2] = 0.0 if sets.heights is None else sets.heights
 
     @property
     def iterations(self) -> int:
@@ -160,24 +162,25 @@ class EpochSolver:
 
     def step(self, n: int) -> None:
         """Iteration n of every row whose budget is not spent, all from the iterates x^(n)."""
-        from agents.batched.kernel import unit_update
-        from agents.playback.kernel import refine_round
+        from agents.playback.kernel import step_rows
 
-        active = self.budget > n
-        csgp = active & (n < self.csgp_budget)
-        refine = active & ~csgp
-        positions = np.ascontiguousarray(self.problem.sets.full_positions(self.z)[0])  # x^(n) of everyone
-        x_new = self.z[0, self.rows].copy()
-        lam = self._lam[0]
-        for i in np.flatnonzero(csgp).tolist():  # Alg. 5, one row at a time
-            x, lam_i, _ = unit_update(self._args, positions, self.rows[i], x_new[i], lam[i:i + 1])
-            if np.all(np.isfinite(x)):
-                x_new[i] = x
-            lam[i] = lam_i[0]
-        if refine.any():
-            mu = self._mu[0]
-            for i in np.flatnonzero(refine).tolist():
-                if n == self.csgp_budget[i]:  # the CSGP stage just ended for this row: its anchor
-                    mu[i] = x_new[i]
-                x_new[i] = refine_round(self._tables, self.rows[i], x_new[i], mu[i], positions, self._constants)
+        self._pos[:, :2] = self.z[0]
+        x_new = self.z[0, self.rows]  # a copy: every row reads x^(n) from _pos
+        step_rows(self._args, self._tables, self._constants, self._pos, self.rows, self.csgp_budget, self.budget, n,
+                  x_new, self._lam[0], self._mu[0])
         self.z[0, self.rows] = x_new
+
+    def run(self) -> np.ndarray:
+        """Every iteration at once, where only the rows move (no neighbour's iterate comes in
+        between): the same arithmetic as ``step(0) .. step(iterations - 1)``, in one compiled call.
+        Returns (iterations, rows, 2) m, x^(1) .. x^(N) of the rows."""
+        from agents.playback.kernel import run_rows
+
+        n = self.iterations
+        self._pos[:, :2] = self.z[0]
+        x = self.z[0, self.rows]
+        history = np.empty((n, len(self.rows), 2))
+        run_rows(self._args, self._tables, self._constants, self._pos, self.rows, self.csgp_budget, self.budget, 0, n,
+                 x, self._lam[0], self._mu[0], history)
+        self.z[0, self.rows] = x
+        return history

@@ -3,18 +3,22 @@
 Keys (under ``vlpnet/<run>/``, vehicles named ``v<index>`` so that any trace id is a valid chunk):
 
 - ``play/<vehicle>`` (medium -> that vehicle only): one epoch's input ``{"v", "unit", "epoch", "dt",
-  "speed", "heading", "rss", "sigma", "tx", "pd", "em"}``: its odometry, the RSS of the links into
+  "time", "speed", "heading", "rss", "sigma", "tx", "pd", "em"}``: the epoch's time (s), its odometry, the RSS of the links into
   its PDs with the noise std it knows for each (its noise model at the measured power) and, per
   link, the hardware it knows (its own PD at its known heading: offset, normal, area; the
   emitter: a street light's position or a neighbour's LED offset at that neighbour's heading,
   normal, power, order; ``tx`` = -1 for an anchor, else the transmitting vehicle's index);
-- ``track/<vehicle>`` (agent -> neighbours and coordinator): ``{"v", "unit", "epoch", "iter", "x",
+- ``track/<vehicle>`` (agent -> the neighbours that hear it): ``{"v", "unit", "epoch", "iter", "x",
   "final", "heard"}``, x = [x, y] or nil (no estimate yet); ``final`` marks the epoch's last
   iterate; ``heard`` (with x^(0) and in re-sends) is the V2V links the vehicle received this
   epoch, per link ``[tx, pd (7), em (8), rss, sigma]`` flattened (``HEARD_FIELDS`` numbers), for
   their senders' refinement (csgp-ml); a re-sent message also carries ``history``, every iterate
   of the epoch so far (x^(0) .. x^(iter)), so that a receiver that lost some, or subscribed late,
-  finds the one it waits for.
+  finds the one it waits for;
+- ``estimate/<vehicle>`` (agent -> coordinator, and anyone listening live): the epoch's final
+  estimate ``{"v", "unit", "epoch", "time", "iter", "x"}`` (x nil: no estimate), one per epoch and
+  running vehicle, a critical message (never dropped for congestion). The coordinator listens to
+  these only, not to every iterate.
 
 Decoders raise ``agents.net.wire.WireError`` for anything malformed (types, sizes, finite numbers,
 consistent lengths); receivers drop and count such messages.
@@ -31,7 +35,8 @@ from agents.net.wire import (
     pack, unpack,
 )
 
-__all__ = ["PlayKeys", "vehicle_name", "encode_play", "decode_play", "encode_track", "decode_track", "HEARD_FIELDS"]
+__all__ = ["PlayKeys", "vehicle_name", "encode_play", "decode_play", "encode_track", "decode_track", "encode_estimate",
+           "decode_estimate", "HEARD_FIELDS"]
 
 _PD_FIELDS, _EM_FIELDS = 7, 8  # offset(3) normal(3) area ; offset(3) normal(3) power order
 HEARD_FIELDS = 1 + _PD_FIELDS + _EM_FIELDS + 2  # tx, pd, em, rss, sigma
@@ -54,11 +59,15 @@ class PlayKeys:
     def track(self, unit: str = "*") -> str:
         return f"{self.root}/track/{unit}"
 
+    def estimate(self, unit: str = "*") -> str:
+        return f"{self.root}/estimate/{unit}"
+
 
 def encode_play(unit: str, epoch: int, dt_s: float, speed_mps: float, heading_rad: float, rss: np.ndarray,
-                sigma: np.ndarray, tx: np.ndarray, pd: np.ndarray, em: np.ndarray) -> bytes:
+                sigma: np.ndarray, tx: np.ndarray, pd: np.ndarray, em: np.ndarray, time_s: float = 0.0) -> bytes:
     """One vehicle's epoch input; pd (links, 7), em (links, 8) as in the module docstring."""
-    return pack({"v": SCHEMA_VERSION, "unit": unit, "epoch": int(epoch), "dt": float(dt_s), "speed": float(speed_mps),
+    return pack({"v": SCHEMA_VERSION, "unit": unit, "epoch": int(epoch), "time": float(time_s), "dt": float(dt_s),
+                 "speed": float(speed_mps),
                  "heading": float(heading_rad), "rss": np.asarray(rss, float).tolist(),
                  "sigma": np.asarray(sigma, float).tolist(),
                  "tx": [int(t) for t in tx], "pd": np.asarray(pd, float).ravel().tolist(),
@@ -83,7 +92,8 @@ def decode_play(payload: object, *, unit: str, n_vehicles: int) -> dict[str, Any
     dt = field_float(m, "dt")
     if dt < 0:
         raise WireError(f"dt: expected >= 0, got {dt}")
-    return {"unit": unit, "epoch": field_int(m, "epoch"), "dt": dt, "speed": field_float(m, "speed"),
+    return {"unit": unit, "epoch": field_int(m, "epoch"), "time": field_float(m, "time"), "dt": dt,
+            "speed": field_float(m, "speed"),
             "heading": field_float(m, "heading"), "rss": rss, "sigma": sigma,
             "tx": np.array(tx, dtype=np.intp).reshape(n),
             "pd": pd, "em": em}
@@ -123,6 +133,22 @@ def decode_track(payload: object, *, sender: str) -> dict[str, Any]:
             raise WireError("history: the last iterate is not x")
     return {"unit": sender, "epoch": field_int(m, "epoch"), "iter": n, "x": x, "final": field_bool(m, "final"),
             "history": history, "heard": _heard(m) if "heard" in m else None}
+
+
+def encode_estimate(unit: str, epoch: int, time_s: float, iteration: int, x: np.ndarray | None) -> bytes:
+    """An agent's final estimate of ``epoch`` (None: no estimate) after ``iteration`` iterations."""
+    return pack({"v": SCHEMA_VERSION, "unit": unit, "epoch": int(epoch), "time": float(time_s), "iter": int(iteration),
+                 "x": _xy(x)})
+
+
+def decode_estimate(payload: object, *, sender: str) -> dict[str, Any]:
+    """A validated final estimate from ``sender`` (the last chunk of its key)."""
+    m = unpack(payload)
+    if field_str(m, "unit") != sender:
+        raise WireError(f"estimate from {sender!r} names {m.get('unit')!r}")
+    x = None if m.get("x") is None else np.array(field_vec(m, "x", 2))
+    return {"unit": sender, "epoch": field_int(m, "epoch"), "time": field_float(m, "time"),
+            "iter": field_int(m, "iter", hi=MAX_ITEMS - 1), "x": x}
 
 
 def _heard(m: dict[str, Any]) -> np.ndarray:

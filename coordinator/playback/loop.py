@@ -13,11 +13,19 @@ position is identifiable from that epoch's links) and it has an estimate.
 
 ``Playback`` fills its arrays epoch by epoch, so an interrupted or failed run still holds every
 completed epoch (``epochs_done``) and the outputs can always be written.
+
+With ``realtime`` the epochs are paced by the wall clock: epoch k starts at t0 + (t_k - t_0),
+t0 the wall time of the first epoch's start (10 Hz: t0 + k / 10 s), so that the estimates come out
+as the trace plays and can be followed live (docs/playback.md). An epoch is *late* when it
+ends after its slot, i.e. after the next epoch's start time (the last one: one period after its
+start); the next epoch then starts at once, nothing is skipped, and the results are those of an
+unpaced run. ``late_epochs`` counts them and ``max_late_s`` is the largest overrun.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -70,6 +78,7 @@ class Playback:
     seed: int | None = None
     engine_factory: EngineFactory = local_engine
     engine_name: str = "local"
+    realtime: bool = False  # pace the epochs by the wall clock
     fleet: Fleet = field(init=False)
     tracks: list[ModeTrack] = field(init=False)
     links_in: np.ndarray = field(init=False)  # (epochs, vehicles) links into each vehicle
@@ -81,6 +90,8 @@ class Playback:
     engine_stats: list[dict | None] = field(init=False, default_factory=list)  # per mode, from ``engine.stats()``
     started: int = field(init=False, default=0)
     stopped: int = field(init=False, default=0)
+    late_epochs: int = field(init=False, default=0)  # realtime: epochs that ended after their slot
+    max_late_s: float = field(init=False, default=0.0)  # realtime: the largest overrun of a slot
 
     def __post_init__(self) -> None:
         if self.seed is None:
@@ -101,20 +112,37 @@ class Playback:
         s, tr, fleet = self.scenario.spec, self.trajectories, self.fleet
         noise = self.scenario.noise_model()
         t = s.tracking
-        engines = [self.engine_factory(len(tr.vehicle_ids), TrackerOptions(
-            cooperative=m, algorithm=t.algorithm, iterations=t.iterations, first_iterations=t.first_iterations,
-            refine_rounds=t.refine_rounds, lambda0=t.lambda0,
-            xi=t.xi, beta=t.beta, epsilon=t.epsilon)) for m in self.modes]
+        engines: list[PlaybackEngine] = []
         try:
+            for m in self.modes:
+                engines.append(self.engine_factory(len(tr.vehicle_ids), TrackerOptions(
+                    cooperative=m, algorithm=t.algorithm, iterations=t.iterations, first_iterations=t.first_iterations,
+                    refine_rounds=t.refine_rounds, lambda0=t.lambda0, xi=t.xi, beta=t.beta, epsilon=t.epsilon)))
+            first, t0 = self.epochs_done, time.monotonic()
             for k in range(self.epochs_done, tr.n_epochs):
+                if self.realtime:  # epoch k's slot starts at t0 + (t_k - t_first)
+                    wait = t0 + float(tr.times_s[k] - tr.times_s[first]) - time.monotonic()
+                    if wait > 0:
+                        time.sleep(wait)
                 self._epoch(k, fleet, noise, engines)
                 self.epochs_done = k + 1
+                if self.realtime:
+                    self._count_late(k, first, t0)
                 if progress is not None:
                     progress(k + 1, tr.n_epochs)
         finally:
             self.engine_stats = [e.stats() for e in engines]
             for e in engines:
                 e.close()
+
+    def _count_late(self, k: int, first: int, t0: float) -> None:
+        """Count epoch k late if it ended after its slot (the next epoch's start, or one period on)."""
+        times = self.trajectories.times_s
+        period = float(times[k + 1] - times[k]) if k + 1 < len(times) else float(times[k] - times[k - 1]) if k else 0.0
+        overrun = time.monotonic() - (t0 + float(times[k] - times[first]) + period)
+        if overrun > 0:
+            self.late_epochs += 1
+            self.max_late_s = max(self.max_late_s, overrun)
 
     def _epoch(self, k: int, fleet: Fleet, noise, engines: list[PlaybackEngine]) -> None:
         s, tr = self.scenario.spec, self.trajectories

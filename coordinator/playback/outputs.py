@@ -92,6 +92,8 @@ def playback_summary(pb: Playback, *, wall_s: float, fcd: str | None, engine: st
         "epochs": n, "epochs_total": tr.n_epochs, "simulated_s": simulated, "vehicles": len(tr.vehicle_ids),
         "wall_s": wall_s, "epochs_per_s": n / wall_s if wall_s > 0 else None,
         "realtime_factor": simulated / wall_s if wall_s > 0 else None,
+        "realtime": {"paced": pb.realtime, "late_epochs": pb.late_epochs, "max_late_s": pb.max_late_s}
+        if pb.realtime else None,
         "modes": modes,
         "conditions": {"vehicles_started": pb.started, "vehicles_stopped": pb.stopped,
                        "links_blocked": int(pb.blocked[:n].sum()), "links_below_threshold": int(pb.weak[:n].sum())},

@@ -27,7 +27,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                                                     "trajectories; vehicle ids come from the file")
     play.add_argument("--engine", choices=("local", "zenoh"), default="local",
                       help="local: all vehicles batched in this process (default); zenoh: one asyncio agent per "
-                           "vehicle, each with its own Zenoh session on loopback")
+                           "vehicle over Zenoh on loopback (the agents of a process share one session)")
+    play.add_argument("--processes", type=int, default=0, metavar="K",
+                      help="zenoh: spread the agents over K worker processes (default 0: all in this process; "
+                           "the coordinator and the medium stay here)")
+    play.add_argument("--realtime", action="store_true",
+                      help="pace the epochs by the wall clock (epoch k starts at t0 + k / rate) and count the late "
+                           "ones; with zenoh, follow the estimates live on vlpnet/<run>/estimate/<vehicle>")
+    play.add_argument("--listen", metavar="ENDPOINT",
+                      help="zenoh: the coordinator's router endpoint, e.g. tcp/127.0.0.1:7447, for live subscribers "
+                           "(default: a free loopback port)")
     play.add_argument("--no-coop", action="store_true",
                       help="non-cooperative only (V2I links); default: both modes, cooperative first")
     play.add_argument("--algorithm", choices=("csgp", "csgp-ml"),
@@ -53,6 +62,10 @@ def _cmd_play(args: argparse.Namespace, console: Console) -> int:
         raise BadInput(f"--seed must be >= 0, got {args.seed}")
     if args.epochs is not None and args.epochs < 1:
         raise BadInput(f"--epochs must be >= 1, got {args.epochs}")
+    if args.processes < 0:
+        raise BadInput(f"--processes must be >= 0, got {args.processes}")
+    if args.engine != "zenoh" and (args.processes or args.listen):
+        raise BadInput("--processes and --listen apply to --engine zenoh")
     scenario = load_playback_scenario(args.scenario)
     if args.algorithm is not None:
         scenario = scenario.with_tracking(algorithm=args.algorithm)
@@ -61,12 +74,20 @@ def _cmd_play(args: argparse.Namespace, console: Console) -> int:
         trajectories = trajectories.take_epochs(args.epochs)
     modes = (False,) if args.no_coop or not scenario.spec.tracking.cooperative else (True, False)
     if args.engine == "zenoh":
-        from coordinator.playback.zenoh_engine import zenoh_engine
+        from coordinator.playback.zenoh_engine import zenoh_engine_factory
 
-        pb = Playback(scenario, trajectories, modes=modes, seed=args.seed, engine_factory=zenoh_engine,
-                      engine_name="zenoh")
+        make = zenoh_engine_factory(processes=args.processes, listen=args.listen)
+
+        def factory(n_vehicles, options):
+            engine = make(n_vehicles, options)
+            if args.realtime and not args.quiet:
+                console.print(f"live estimates: {engine.play_keys.estimate()} at {engine.endpoint}", highlight=False)
+            return engine
+
+        pb = Playback(scenario, trajectories, modes=modes, seed=args.seed, engine_factory=factory,
+                      engine_name="zenoh", realtime=args.realtime)
     else:
-        pb = Playback(scenario, trajectories, modes=modes, seed=args.seed)
+        pb = Playback(scenario, trajectories, modes=modes, seed=args.seed, realtime=args.realtime)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     show = not args.quiet and console.is_terminal
@@ -90,6 +111,10 @@ def _cmd_play(args: argparse.Namespace, console: Console) -> int:
             write_playback_recording(pb, out / "play.rrd")
     if not args.quiet:
         console.print(_table(summary))
+        if summary["realtime"] is not None:
+            r = summary["realtime"]
+            console.print(f"realtime: {r['late_epochs']} of {summary['epochs']} epochs late"
+                          + (f" (worst by {1000 * r['max_late_s']:.0f} ms)" if r["late_epochs"] else ""))
         console.print(f"wrote {out}/summary.json, trace.csv, errors.png, cdf.png"
                       + ("" if args.no_recording else ", play.rrd"))
     if interrupted:

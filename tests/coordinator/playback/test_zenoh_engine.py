@@ -56,12 +56,13 @@ def test_zenoh_engine_drops_and_counts_invalid_messages(short_highway):
     local.run()
     engines = []
 
-    def garbage(k, n):  # after epoch 2: junk on an agent's input key and on the iterates
+    def garbage(k, n):  # after epoch 2: junk on an agent's input key, its iterates and its estimates
         if k == 2:
             e = engines[0]
             running = min(e.tasks)
             e.hub.publish(e.play_keys.play(f"v{running}"), b"\x93not a map")
             e.hub.publish(e.play_keys.track(f"v{running}"), b"\x81\xa1v\x01")
+            e.hub.publish(e.play_keys.estimate(f"v{running}"), b"\x81\xa1v\x01")
 
     zen = Playback(scenario, tr, modes=(True,), engine_factory=_recording_factory(engines))
     zen.run(progress=garbage)

@@ -1,0 +1,107 @@
+"""Worker processes of the Zenoh playback (``vlpnet play --engine zenoh --processes K``).
+
+All agents in one process are CPU-bound on one core. With K workers, each worker process hosts
+about N/K of the vehicles' agents (an ``agents.playback.host.AgentHost``: one event loop, one
+shared Zenoh client session of the coordinator's router); the coordinator, the medium and the
+router stay in the main process. Data (inputs, iterates, estimates) and membership (liveliness
+tokens) go over Zenoh as with in-process agents; only the control goes over a pipe:
+
+- coordinator -> worker: ``("start", [j, ...])``, ``("stop", [j, ...])``, ``("stats",)``, ``("close",)``;
+- worker -> coordinator: ``("ready",)`` once its session is open, ``("failed", j, reason)`` when an
+  agent task ends on its own, ``("stats", counters)``, ``("closed", counters)``.
+
+A worker ignores SIGINT (Ctrl-C stops the coordinator, which closes its workers) and closes
+itself when the coordinator's end of the pipe goes away. Workers are started with the ``spawn``
+method: the parent holds Zenoh sessions, whose threads a fork would not carry over.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import multiprocessing
+import signal
+from multiprocessing.connection import Connection
+
+from agents.net.bus import ZenohSession, zenoh_config
+from agents.playback.host import AgentHost
+from agents.playback.tracker import TrackerOptions
+
+__all__ = ["start_worker", "serve"]
+
+READY_TIMEOUT_S = 60.0  # a worker imports numpy, numba and zenoh, then opens its session
+
+
+def start_worker(name: str, endpoint: str, run_id: str, n_vehicles: int, options: TrackerOptions,
+                 lease_ms: int) -> tuple[multiprocessing.Process, Connection]:
+    """A started worker process and the coordinator's end of its control pipe (once it is ready)."""
+    ctx = multiprocessing.get_context("spawn")
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=serve, args=(child, endpoint, run_id, n_vehicles, options, lease_ms), name=name,
+                       daemon=True)
+    proc.start()
+    child.close()
+    if not parent.poll(READY_TIMEOUT_S):
+        proc.kill()
+        raise RuntimeError(f"playback worker {name} did not start within {READY_TIMEOUT_S:.0f} s")
+    try:
+        reply = parent.recv()
+    except EOFError:
+        reply = ("exited",)
+    if reply != ("ready",):
+        proc.join(5.0)
+        raise RuntimeError(f"playback worker {name} failed to start: {reply!r} (exit code {proc.exitcode})")
+    return proc, parent
+
+
+def serve(conn: Connection, endpoint: str, run_id: str, n_vehicles: int, options: TrackerOptions,
+          lease_ms: int) -> None:
+    """The worker process: host agents as the coordinator says, until it says close."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        asyncio.run(_serve(conn, endpoint, run_id, n_vehicles, options, lease_ms))
+    except BaseException as exc:  # noqa: BLE001 - the coordinator gets the reason, then the process ends
+        try:
+            conn.send(("error", repr(exc)))
+        except OSError:
+            pass
+        raise
+
+
+async def _serve(conn: Connection, endpoint: str, run_id: str, n_vehicles: int, options: TrackerOptions,
+                 lease_ms: int) -> None:
+    loop = asyncio.get_running_loop()
+    session = ZenohSession(zenoh_config(mode="client", connect=[endpoint], lease_ms=lease_ms), loop)
+
+    def ended(index: int, exc: BaseException | None) -> None:
+        conn.send(("failed", index, repr(exc)))
+
+    host = AgentHost(session.bus, run_id, n_vehicles, options, on_ended=ended)
+    closing = loop.create_future()
+    stopping: set[asyncio.Task] = set()
+
+    def on_command() -> None:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):  # the coordinator is gone
+            msg = ("close",)
+        if msg[0] == "start":
+            for j in msg[1]:
+                host.start(int(j))
+        elif msg[0] == "stop":
+            task = loop.create_task(host.stop(msg[1]))
+            stopping.add(task)
+            task.add_done_callback(stopping.discard)
+        elif msg[0] == "stats":
+            conn.send(("stats", host.counters()))
+        elif msg[0] == "close" and not closing.done():
+            closing.set_result(None)
+
+    loop.add_reader(conn.fileno(), on_command)
+    conn.send(("ready",))
+    try:
+        await closing
+    finally:
+        loop.remove_reader(conn.fileno())
+        await host.aclose()
+        session.close()
+    conn.send(("closed", host.counters()))
