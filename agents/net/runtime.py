@@ -8,7 +8,10 @@ Life of an agent:
    its neighbours' estimates and report ``ctl/ready/<unit>``;
 3. iterate with the very same compiled CSGP/CCGP update as the in-process engine
    (``agents.batched.kernel``), for its own row, with the positions filled from its neighbours'
-   latest broadcasts, and publish ``est/<unit>``.
+   latest broadcasts, and publish ``est/<unit>``;
+4. csgp-ml: on the rounds from ``refine_from`` on, refine its estimate by the local engine's
+   guarded local-ML round (``agents.net.refinement``), from its own links and the RSS its
+   listeners broadcast of its LEDs (Keskin 2018, eq. 5.9, the unit's terms).
 
 Schedules:
 - ``synchronous``: ``ctl/round n`` asks for x^(n+1); the agent waits for x_i^(n) of every live
@@ -45,6 +48,7 @@ from agents.algorithms.steps import initial_step_sizes
 from agents.batched.kernel import fused_args, unit_update
 from agents.net.impairments import Impairments, impairment_rng
 from agents.net.neighbours import NeighbourTable
+from agents.net.refinement import UnitRefinement
 from agents.net.resend import backoff
 from agents.net.waiting import Changes
 from agents.sets import LambertianSets, build_sets, with_heights
@@ -82,6 +86,7 @@ class Agent:
         self._published_at: float | None = None
         self._pace_s = 0.0
         self.neighbours: NeighbourTable | None = None
+        self._refinement: UnitRefinement | None = None  # csgp-ml
         self._impair: Impairments | None = None
         self.frozen = False
         self._undeclare_token: Callable[[], None] = lambda: None
@@ -107,6 +112,8 @@ class Agent:
                     self.spec = spec
             elif key == self.keys.round:
                 r = decode_round(payload)
+                if r["refine_from"] is not None and (self.spec is None or not self.spec.refining):
+                    raise WireError("a refinement round for an agent that does not refine")
                 if self.round is None or r["round"] > self.round["round"]:
                     self.round = r
             elif key == self.keys.stop:
@@ -152,7 +159,7 @@ class Agent:
         sender = Keys.last_chunk(key)
         try:
             m = decode_est(payload, sender=sender, units=self.neighbours.ids)
-            if m["iter"] > self.spec.max_iterations + 1:
+            if m["iter"] > self.spec.iteration_limit + 1:
                 raise WireError("iteration beyond the run's limit")
         except WireError:
             self.counters["invalid"] += 1
@@ -169,6 +176,8 @@ class Agent:
 
     def _accept(self, m: dict) -> None:
         nb = self.neighbours.by_id[m["unit"]]
+        if self._refinement is not None:
+            self._refinement.hear(nb.id, m["coop"])
         prev = None if m["prev"] is None else np.asarray(m["prev"])
         if nb.store(m["iter"], np.asarray(m["x"]), prev):
             self.changes.notify()
@@ -182,8 +191,9 @@ class Agent:
             self._pace_s += 0.2 * ((now - self._published_at) - self._pace_s)
         self._published_at = now
         self._seq += 1
+        coop = None if self._refinement is None else self._refinement.coop
         self._last_msg = encode_est(self.unit, iteration, self._seq, x.tolist(), prev=prev.tolist(),
-                                    lam=np.ravel(lam).tolist(), idle=idle)
+                                    lam=np.ravel(lam).tolist(), idle=idle, coop=coop)
         self._send(self._last_msg)
 
     def _send(self, msg: bytes) -> None:
@@ -248,11 +258,12 @@ class Agent:
         self._args = self._kernel_args(sets)
         self._impair = Impairments(spec.comms, impairment_rng(spec.seed, spec.index, self.incarnation))
         local = {u: n for n, u in enumerate(local_ids)}
-        self.neighbours = NeighbourTable([(n.id, n.index, local[n.id]) for n in spec.neighbours],
-                                         spec.comms.staleness_s)
+        self.neighbours = NeighbourTable([(u, index, local[u]) for u, index in spec.peers()], spec.comms.staleness_s)
+        if spec.refining:
+            self._refinement = UnitRefinement(spec, self.rss)
         if spec.cooperative:
-            for n in spec.neighbours:
-                self.bus.subscribe(k.est(n.id), self._on_est)
+            for u, _ in spec.peers():
+                self.bus.subscribe(k.est(u), self._on_est)
             self.bus.watch(k.alive("agent"), self._on_alive)
         self.bus.publish(k.ready(self.unit), encode_ready(self.unit))
         tg.create_task(self._republisher())
@@ -276,7 +287,7 @@ class Agent:
     def _start_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(1, 1, dim) estimate and its step sizes: the spec's start, or where a restart resumes."""
         spec = self.spec
-        lam = initial_step_sizes(spec.algorithm, 1, 1, spec.lambda0)
+        lam = initial_step_sizes(spec.projection, 1, 1, spec.lambda0)
         if spec.resume is None:
             return np.array(spec.x0, float).reshape(1, 1, spec.dim), lam
         z = np.array(spec.resume.x[: spec.dim], float).reshape(1, 1, spec.dim)
@@ -290,18 +301,14 @@ class Agent:
     def _kernel_args(self, sets: LambertianSets):
         """The compiled update's record over this agent's local sets (one trial)."""
         spec = self.spec
-        units, groups = sets.valid.shape[0], 1 if spec.algorithm == "csgp" else 2
+        units, groups = sets.valid.shape[0], 1 if spec.projection == "csgp" else 2
         return fused_args(sets, np.zeros((1, units, sets.dim)), np.zeros((1, units, groups)), np.arange(1),
-                          np.zeros(1, np.int64), np.zeros(1, np.int64), algorithm=spec.algorithm,
+                          np.zeros(1, np.int64), np.zeros(1, np.int64), algorithm=spec.projection,
                           schedule=spec.schedule, beta=spec.beta, xi=spec.xi)
 
-    def _step(self, sets: LambertianSets, me: int, n_local: int, z: np.ndarray, lam: np.ndarray,
-              wanted: dict[str, int] | None):
-        """One update of this unit; ``wanted`` maps neighbour -> iteration to use (None: latest).
-
-        The update is the batched engine's own compiled one (``agents.batched.kernel.unit_update``),
-        so an agent computes exactly what the local engine computes for its unit."""
-        now = self.clock()
+    def _positions(self, me: int, n_local: int, z: np.ndarray, wanted: dict[str, int] | None) -> np.ndarray:
+        """(n_local, 3) m: this unit at z, each neighbour at its estimate of the iteration
+        ``wanted`` names (None, or not there: its latest)."""
         positions = np.zeros((n_local, 3))
         positions[me] = self._full(z)
         for nb in self.neighbours:
@@ -310,6 +317,16 @@ class Agent:
             if x is not None:
                 positions[nb.local] = x
                 nb.used = x
+        return positions
+
+    def _step(self, sets: LambertianSets, me: int, n_local: int, z: np.ndarray, lam: np.ndarray,
+              wanted: dict[str, int] | None):
+        """One update of this unit; ``wanted`` maps neighbour -> iteration to use (None: latest).
+
+        The update is the batched engine's own compiled one (``agents.batched.kernel.unit_update``),
+        so an agent computes exactly what the local engine computes for its unit."""
+        now = self.clock()
+        positions = self._positions(me, n_local, z, wanted)
         args = self._args
         dropped = self.neighbours.dropped(now)
         if dropped:
@@ -344,7 +361,13 @@ class Agent:
                     it in self.neighbours.by_id[u].estimates or not self.neighbours.by_id[u].alive
                     for u, it in wanted.items()))
             prev = self._full(z)
-            z, lam = self._step(sets, me, n_local, z, lam, wanted)
+            refine_from = r["refine_from"]
+            if refine_from is not None and n >= refine_from:  # csgp-ml's refinement rounds
+                if self._refinement.links is None:
+                    self._refinement.start(self.beacons, self.rss, z)
+                z = self._refinement.step(me, z, self._positions(me, n_local, z, wanted)[None], n == refine_from)
+            else:
+                z, lam = self._step(sets, me, n_local, z, lam, wanted)
             self._publish_est(n + 1, self._full(z), prev, lam, False)
 
     async def _run_asynchronous(self, sets: LambertianSets, me: int, n_local: int) -> None:

@@ -4,13 +4,16 @@ Every key of a run lives under ``vlpnet/<run>/``:
 
 - ``est/<unit>``: a unit's estimate ``{"v", "unit", "iter", "epoch", "seq", "x"}`` plus the optional
   ``prev`` (x at iter - 1, so a receiver that lost a message still finds the iterate it needs),
-  ``lam`` (the unit's step sizes, for a restart) and ``idle`` (asynchronous schedule: locally
-  converged);
+  ``lam`` (the unit's step sizes, for a restart), ``idle`` (asynchronous schedule: locally
+  converged) and ``coop`` (csgp-ml: the sender's own cooperative measurements, a list of
+  ``[pd id, emitter id, rss W, sigma W]``, so that the unit whose LED is that emitter can use the
+  link in its share of eq. 5.9, Keskin 2018);
 - ``meas/<unit>``: that unit's RSS measurements of one epoch, ``{"v", "unit", "epoch", "links",
   "rss"}`` with link names "<pd>.<emitter>";
 - ``anchor/<id>``: a beacon ``{"v", "id", "position", "normal", "power_w", "order"}``;
 - ``ctl/spec/<unit>``, ``ctl/ready/<unit>``, ``ctl/round``, ``ctl/stop``, ``ctl/report/<unit>``:
-  the agent's configuration, its readiness, the round barrier, the end of the run and its counters;
+  the agent's configuration, its readiness, the round barrier (with ``refine_from``: rounds from
+  that one on are csgp-ml refinement rounds), the end of the run and its counters;
 - liveliness tokens ``alive/<role>/<id>`` (roles: coordinator, medium, anchor, agent).
 
 Every message is validated on receipt: ``decode_*`` raises ``WireError`` for anything that is not a
@@ -30,15 +33,17 @@ import msgpack
 import numpy as np
 
 __all__ = [
-    "WireError", "SCHEMA_VERSION", "Keys", "valid_id", "pack", "unpack",
+    "WireError", "SCHEMA_VERSION", "MAX_COOP_LINKS", "Keys", "valid_id", "pack", "unpack",
     "encode_est", "decode_est", "encode_meas", "decode_meas", "encode_beacon", "decode_beacon",
     "encode_round", "decode_round", "encode_stop", "decode_stop", "encode_report", "decode_report",
     "encode_ready", "decode_ready", "field_str", "field_int", "field_float", "field_vec", "field_list", "field_bool",
 ]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: estimates carry ``coop`` (csgp-ml), rounds ``refine_from``
 MAX_PAYLOAD_BYTES = 1 << 20  # 1 MiB: the largest message (an agent spec) is a few kB
 MAX_ITEMS = 4096  # longest list (links of one unit, members of a run)
+MAX_COOP_LINKS = 256  # cooperative links one unit measures, in an estimate
+MAX_EST_BYTES = 1 << 16  # an estimate with MAX_COOP_LINKS entries of the longest ids (55 kB) fits
 MAX_ID_CHARS = 64
 _ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 _IDS = re.compile(r"[A-Za-z0-9_-]{1,64}(?:/[A-Za-z0-9_-]{1,64})*")  # ids joined by "/", which no id holds
@@ -188,14 +193,18 @@ def field_bool(m: Mapping[str, Any], key: str, default: bool = False) -> bool:
 
 
 def encode_est(unit: str, iteration: int, seq: int, x: list[float], *, prev: list[float] | None = None,
-               lam: list[float] | None = None, idle: bool = False, epoch: int = 0) -> bytes:
-    """A unit's estimate x (3,) m at iteration ``iteration``."""
+               lam: list[float] | None = None, idle: bool = False, epoch: int = 0,
+               coop: list[tuple[str, str, float, float]] | None = None) -> bytes:
+    """A unit's estimate x (3,) m at iteration ``iteration``; ``coop`` its cooperative measurements
+    (pd id, emitter id, rss W, sigma W), for the neighbours' csgp-ml refinement."""
     msg: dict[str, Any] = {"v": SCHEMA_VERSION, "unit": unit, "iter": iteration, "epoch": epoch, "seq": seq,
                            "x": [float(c) for c in x], "idle": idle}
     if prev is not None:
         msg["prev"] = [float(c) for c in prev]
     if lam is not None:
         msg["lam"] = [float(c) for c in lam]
+    if coop is not None:
+        msg["coop"] = [[pd, emitter, float(rss), float(sigma)] for pd, emitter, rss, sigma in coop]
     return pack(msg)
 
 
@@ -220,7 +229,7 @@ def decode_est(payload: object, *, sender: str | None = None, units: frozenset[s
 def _est_fields(payload: bytes) -> dict[str, Any]:
     """The checks of an estimate that do not depend on its receiver, once per payload: the nodes
     of one process (and the coordinator) receive the same bytes, each decodes them."""
-    m = unpack(payload, max_bytes=4096)
+    m = unpack(payload, max_bytes=MAX_EST_BYTES)
     out = {"unit": field_str(m, "unit"), "iter": field_int(m, "iter"), "epoch": field_int(m, "epoch"),
            "seq": field_int(m, "seq"), "x": field_vec(m, "x"), "idle": field_bool(m, "idle")}
     out["prev"] = field_vec(m, "prev") if "prev" in m else None
@@ -231,7 +240,23 @@ def _est_fields(payload: bytes) -> dict[str, Any]:
         out["lam"] = lam
     else:
         out["lam"] = None
+    out["coop"] = _coop(m) if "coop" in m else None
     return out
+
+
+def _coop(m: Mapping[str, Any]) -> tuple[tuple[str, str, float, float], ...]:
+    """The ``coop`` entries: (pd id, emitter id, rss W, sigma W > 0), read-only (shared by receivers)."""
+    entries = field_list(m, "coop", max_items=MAX_COOP_LINKS)
+    out = []
+    for e in entries:
+        if not (isinstance(e, list) and len(e) == 4 and isinstance(e[0], str) and _ID.match(e[0])
+                and isinstance(e[1], str) and _LINK.match(e[1])):
+            raise WireError("coop: expected [pd id, emitter id, rss, sigma] entries")
+        rss, sigma = _finite(e[2], "coop"), _finite(e[3], "coop")
+        if sigma <= 0.0:
+            raise WireError("coop: sigma must be positive")
+        out.append((e[0], e[1], rss, sigma))
+    return tuple(out)
 
 
 # --- measurements and beacons ------------------------------------------------------------------
@@ -284,9 +309,14 @@ def _ids(m: Mapping[str, Any], key: str) -> list[str]:
     return v
 
 
-def encode_round(n: int, members: list[str]) -> bytes:
-    """Round n: every member computes x^(n+1) (the barrier of the synchronous/sequential schedules)."""
-    return pack({"v": SCHEMA_VERSION, "round": n, "members": list(members)})
+def encode_round(n: int, members: list[str], *, refine_from: int | None = None) -> bytes:
+    """Round n: every member computes x^(n+1) (the barrier of the synchronous/sequential schedules).
+
+    refine_from: csgp-ml, the first refinement round (n >= refine_from refines; None: no refinement yet)."""
+    msg: dict[str, Any] = {"v": SCHEMA_VERSION, "round": n, "members": list(members)}
+    if refine_from is not None:
+        msg["refine_from"] = refine_from
+    return pack(msg)
 
 
 def decode_round(payload: object) -> dict[str, Any]:
@@ -302,7 +332,10 @@ def decode_round(payload: object) -> dict[str, Any]:
 @functools.lru_cache(maxsize=16)
 def _round_fields(payload: bytes) -> dict[str, Any]:
     m = unpack(payload)
-    return {"round": field_int(m, "round"), "members": _ids(m, "members")}
+    out = {"round": field_int(m, "round"), "members": _ids(m, "members"), "refine_from": None}
+    if "refine_from" in m:
+        out["refine_from"] = field_int(m, "refine_from", hi=out["round"])
+    return out
 
 
 def encode_stop(reason: str) -> bytes:

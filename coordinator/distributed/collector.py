@@ -4,7 +4,8 @@ round barrier and collects every estimate into the history the local engine woul
 Rounds (synchronous and sequential schedules): after x^(n) of every member has arrived, the
 collector applies the stopping rule of the engine, sum_j ||x_j^(n+1) - x_j^(n)||^2 < delta
 (Keskin 2018, Sec. 5.5; ``agents.stopping``), and records the residual of eq. 5.103; then it asks
-for round n+1. Members are the units alive (liveliness) and ready; a member that dies mid-round
+for round n+1. csgp-ml's refinement rounds follow the CSGP ones the same way, with the local
+driver's stopping rule (``agents.batched.refinement``). Members are the units alive (liveliness) and ready; a member that dies mid-round
 is not waited for, and its estimate is held. The asynchronous schedule has no rounds: the run ends when every live member
 reports idle and no busy estimate has arrived for ``QUIET_S``, or all reached n_max.
 Specs and rounds go out once each, as critical messages (``Bus.publish(critical=True)``): Zenoh
@@ -22,7 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from agents.net.agent_spec import AgentSpec, Resume
+from agents.net.agent_spec import AgentSpec, Resume, refine_options
 from agents.net.bus import Bus
 from agents.net.waiting import Changes
 from agents.net.wire import Keys, WireError, decode_est, decode_ready, decode_report, encode_round, pack
@@ -76,6 +77,7 @@ class Collector:
         first = next(iter(specs.values()))
         self.dim, self.delta, self.max_iterations = first.dim, first.delta, first.max_iterations
         self.schedule = first.schedule
+        self.refine = refine_options(self.schedule) if first.refining else None  # csgp-ml's second stage
         self.records = {u: UnitRecord(u) for u in self.units}
         self._unit_ids = frozenset(self.records)
         self._awaited: set[str] = set()  # members whose x^(round+1) the barrier still waits for
@@ -202,6 +204,23 @@ class Collector:
         return np.array([r.estimates[r.last_iteration] if r.estimates else z for r, z in
                          zip(self.records.values(), self.z0)])
 
+    async def _round(self, n: int, z: np.ndarray, progress: Callable[[int, list[str]], None] | None,
+                     refine_from: int | None = None) -> tuple[np.ndarray, float]:
+        """Round n: ask every member for x^(n+1), wait for them; (units, 3) x^(n+1) (held where
+        missing) and sum_j ||x_j^(n+1) - x_j^(n)||^2."""
+        self.round = n
+        members = self.members()
+        self._awaited = {u for u in members if n + 1 not in self.records[u].estimates and self.records[u].alive}
+        self.bus.publish(self.keys.round, encode_round(n, members, refine_from=refine_from), critical=True)
+        await self.until(lambda: not self._awaited)  # emptied by _on_est and _on_alive
+        z_new = z.copy()
+        for j, u in enumerate(self.units):
+            if n + 1 in self.records[u].estimates:
+                z_new[j] = self.records[u].estimates[n + 1]
+        if progress is not None:
+            progress(n + 1, members)
+        return z_new, float(squared_step(z_new[:, : self.dim], z[:, : self.dim]))
+
     async def drive_rounds(self, on_round: Callable[[int], Awaitable[None]],
                            progress: Callable[[int, list[str]], None] | None = None,
                            history: list | None = None,
@@ -209,38 +228,41 @@ class Collector:
         """The round barrier; ``history`` (a list) is filled as rounds complete, for partial output.
 
         settle, if given, is awaited before the run is declared converged; True (a unit came back)
-        means the rounds go on.
+        means the rounds go on. csgp-ml: after the CSGP rounds, the refinement rounds follow, with
+        the local driver's stopping (``agents.batched.refinement``: its delta, at most max_rounds);
+        the run has converged if both stages did, as the local csgp-ml's status says.
         """
         history = [] if history is None else history
         z = self.z0.copy()
         history.append(z.copy())
         residuals, steps = [], []
+
+        def record(z_new: np.ndarray, delta_sq: float) -> None:
+            steps.append(np.sqrt(delta_sq))
+            residuals.append(np.sqrt(delta_sq) / len(self.units))  # eq. 5.103
+            history.append(z_new.copy())
+
         converged = False
         n = 0
         while True:
-            self.round = n
-            members = self.members()
-            self._awaited = {u for u in members if n + 1 not in self.records[u].estimates and self.records[u].alive}
-            self.bus.publish(self.keys.round, encode_round(n, members), critical=True)
-            await self.until(lambda: not self._awaited)  # emptied by _on_est and _on_alive
-            z_new = z.copy()
-            for j, u in enumerate(self.units):
-                if n + 1 in self.records[u].estimates:
-                    z_new[j] = self.records[u].estimates[n + 1]
-            delta_sq = float(squared_step(z_new[:, : self.dim], z[:, : self.dim]))
-            steps.append(np.sqrt(delta_sq))
-            residuals.append(np.sqrt(delta_sq) / len(self.units))  # eq. 5.103
-            z = z_new
-            history.append(z.copy())
+            z, delta_sq = await self._round(n, z, progress)
+            record(z, delta_sq)
             n += 1
-            if progress is not None:
-                progress(n, members)
             if delta_reached(delta_sq, self.delta) and not (settle is not None and await settle()):
                 converged = True
                 break
             if n >= self.max_iterations:
                 break
             await on_round(n)
+        if self.refine is not None:
+            start, refined = n, False
+            while n - start < self.refine.max_rounds and not refined:
+                await on_round(n)
+                z, delta_sq = await self._round(n, z, progress, refine_from=start)
+                record(z, delta_sq)
+                n += 1
+                refined = bool(delta_reached(delta_sq, self.refine.delta))
+            converged = converged and refined
         return RoundsResult(np.array(history), np.array(residuals), np.array(steps), converged, n)
 
     async def drive_asynchronous(self, on_iteration: Callable[[str, int], Awaitable[None]],

@@ -26,6 +26,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from agents.net.agent_spec import DISTRIBUTED_ALGORITHMS
 from agents.net.bus import ZenohBus, zenoh_config
 from agents.net.wire import Keys, encode_stop
 from anchors.estimators.base import EstimateResult, Status
@@ -167,12 +168,13 @@ class _Faults:
 def _set_up(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress: Progress | None) -> _Setup:
     """Resolve the run, draw its starting points, open the hub and attach the collector to it."""
     run = resolve_run(scenario, spec)
-    if run.algorithm not in ("csgp", "ccgp"):
-        raise ValueError(f"the zenoh engine runs csgp or ccgp, not {run.algorithm!r}")
+    if run.algorithm not in DISTRIBUTED_ALGORITHMS:
+        raise ValueError(f"the zenoh engine runs {', '.join(DISTRIBUTED_ALGORITHMS)}, not {run.algorithm!r}")
     if spec.trials != 1:
         raise ValueError("the zenoh engine runs one trial")
-    _, z0 = starting_points(scenario, run.seed, trials=1)
-    specs = agent_specs(scenario, z0[0], algorithm=run.algorithm, cooperative=run.cooperative, seed=run.seed)
+    measurements, z0 = starting_points(scenario, run.seed, trials=1)
+    specs = agent_specs(scenario, z0[0], algorithm=run.algorithm, cooperative=run.cooperative, seed=run.seed,
+                        measurements=measurements[0])
     run_id = opts.run_id or f"run-{secrets.token_hex(4)}"
     keys = Keys(run_id)
     listen = opts.listen or (free_loopback_endpoint(),)

@@ -63,12 +63,16 @@ def _progress(console: Console, enabled: bool) -> Iterator[Callable[[int, int, i
 
 
 def run_zenoh(args: argparse.Namespace, scenario: Scenario, spec: RunSpec, out: Path, console: Console) -> int:
+    from agents.net.agent_spec import DISTRIBUTED_ALGORITHMS
     from coordinator.distributed.launch import LaunchOptions, run_distributed
     from coordinator.distributed.outputs import write_distributed_outputs
 
     name = spec.algorithm or scenario.algorithm.name
-    if name not in ("csgp", "ccgp"):
-        raise BadInput(f"--engine zenoh runs csgp or ccgp, not {name!r}")
+    if name not in DISTRIBUTED_ALGORITHMS:  # the MLE (eq. 5.9) is centralised: every unit's RSS in one place
+        raise BadInput(f"--engine zenoh runs {', '.join(DISTRIBUTED_ALGORITHMS)} in the agents; {name!r} is "
+                       "centralised and runs only with --engine local")
+    if name == "csgp-ml" and scenario.algorithm.schedule == "asynchronous":
+        raise BadInput("csgp-ml refines in rounds: use the synchronous or sequential schedule")
     if spec.trials != 1:
         raise BadInput("--engine zenoh runs one trial; drop --trials")
     if args.timeout <= 0 or args.ready_timeout <= 0:

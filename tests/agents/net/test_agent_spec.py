@@ -29,6 +29,38 @@ def test_agent_spec_round_trips_through_msgpack(scenario):
         assert AgentSpec.from_wire(unpack(pack(spec.to_wire()))) == spec
 
 
+def _ml_specs(sc):
+    meas = draw_measurements(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed, trials=1)[0]
+    x0 = np.zeros((len(sc.unit_ids), sc.dimension))
+    return agent_specs(sc, x0, algorithm="csgp-ml", cooperative=True, seed=sc.seed, measurements=meas)
+
+
+def test_csgp_ml_spec_round_trips_and_names_the_units_outgoing_links(scenario):
+    specs, net = _ml_specs(scenario), scenario.network()
+    for j, spec in enumerate(specs.values()):
+        assert AgentSpec.from_wire(unpack(pack(spec.to_wire()))) == spec
+        out = np.flatnonzero(net.link_tx_unit == j)
+        assert [(o.unit, o.pd.id, o.emitter) for o in spec.outgoing] == [
+            (net.unit_ids[net.link_rx_unit[n]], net.pd_ids[net.link_pd[n]], net.emitter_ids[net.link_emitter[n]])
+            for n in out]
+        assert len(spec.sigma_w) == len(spec.links) and spec.projection == "csgp"
+        local, me, ids = local_network(spec, {b.anchor_id: b.as_dict() for b in beacons_of(net)}, outgoing=True)
+        assert local.n_links == len(spec.links) + len(out) and set(ids) == {spec.unit} | {u for u, _ in spec.peers()}
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("sigma_w", [1e-8], "sigma_w"), ("room", [1.0, 2.0], "room"), ("schedule", "asynchronous", "in rounds"),
+    ("outgoing", [{"unit": "V2", "index": 1, "pd": {"id": "a", "offset": [0.0] * 3, "normal": [0.0, 0.0, 1.0],
+                                                    "area_m2": 1e-4}, "emitter": "V2.led1"}], "own LEDs"),
+    ("outgoing", [{"unit": "V2"}], "outgoing"),
+])
+def test_csgp_ml_spec_from_wire_rejects_bad_fields(scenario, field, value, match):
+    m = _ml_specs(scenario)["V1"].to_wire()
+    m[field] = value
+    with pytest.raises(WireError, match=match):
+        AgentSpec.from_wire(unpack(pack(m)))
+
+
 @pytest.mark.parametrize("field, value, match", [
     ("algorithm", "mle", "algorithm"), ("dim", 4, "dim"), ("links", [["pd9", "L1"]], "unknown PD"),
     ("x0", [float("nan"), 0.0], "finite"), ("comms", 3, "comms"),

@@ -10,14 +10,14 @@ from numpy.testing import assert_allclose
 from agents.net.bus import MemoryBus, MemoryHub, key_matches
 from agents.net.runtime import Agent
 from agents.net.waiting import Changes
-from agents.net.wire import Keys, decode_est, encode_beacon, encode_est, encode_meas, encode_round, encode_stop, pack
+from agents.net.wire import SCHEMA_VERSION, Keys, decode_est, encode_beacon, encode_est, encode_meas, encode_round, encode_stop, pack
 from anchors.node import beacons_of
 from channel.service import Medium
 from coordinator.distributed.agent_specs import agent_specs
 from coordinator.scenario.shipped import DEFAULT_SCENARIO
 from coordinator.distributed.collector import Collector
 from coordinator.distributed.nodes import run_node
-from coordinator.run.runner import RunSpec, run_local
+from coordinator.run.runner import RunSpec, run_local, starting_points
 from coordinator.scenario.model import load_scenario
 
 RUN = "mem"
@@ -40,7 +40,7 @@ class RecordingBus(MemoryBus):
         super().publish(key, payload, critical=critical)
 
 
-async def _memory_run(sc, timeout_s=60.0, buses=None):
+async def _memory_run(sc, timeout_s=60.0, buses=None, algorithm=None):
     """Medium, beacons, agents and collector on one MemoryHub; returns (collector, result).
     With a ``buses`` list every node gets a RecordingBus, appended to it."""
     hub, keys = MemoryHub(), Keys(RUN)
@@ -51,9 +51,10 @@ async def _memory_run(sc, timeout_s=60.0, buses=None):
         buses.append(RecordingBus(hub))
         return buses[-1]
 
-    x0 = run_local(sc).init[0]
-    specs = agent_specs(sc, x0, algorithm=sc.algorithm.name, cooperative=True, seed=sc.seed)
-    collector = Collector(bus(), keys, specs, x0)
+    measurements, x0 = starting_points(sc, sc.seed, trials=1)
+    specs = agent_specs(sc, x0[0], algorithm=algorithm or sc.algorithm.name, cooperative=True, seed=sc.seed,
+                        measurements=measurements[0])
+    collector = Collector(bus(), keys, specs, x0[0])
     collector.attach()
     async with asyncio.timeout(timeout_s), asyncio.TaskGroup() as tg:
         tg.create_task(run_node("medium", bus(), RUN, Medium(sc.network(), sc.truth, sc.noise_model(), seed=sc.seed)))
@@ -129,6 +130,47 @@ async def test_memory_run_equals_local_engine(schedule):
     assert hist.shape == loc.result.history[:, 0].shape
     assert_allclose(hist, loc.result.history[:, 0], rtol=0, atol=1e-9)
     assert r.converged == bool(loc.result.converged[0])
+
+
+@pytest.mark.parametrize("schedule", ["synchronous", "sequential"])
+async def test_memory_run_of_csgp_ml_equals_local_engine(schedule):
+    """CSGP rounds, then the refinement rounds: every iterate, the residuals and the stop as the local engine."""
+    sc = _scenario(**{"algorithm.schedule": schedule})
+    loc = run_local(sc, RunSpec(algorithm="csgp-ml")).result
+    assert loc.extras["refine_rounds"][0] > 1
+    collector, r = await _memory_run(sc, algorithm="csgp-ml")
+    assert r.history[:, :, :2].shape == loc.history[:, 0].shape
+    assert_allclose(r.history[:, :, :2], loc.history[:, 0], rtol=0, atol=1e-9)
+    assert_allclose(r.residuals, loc.residuals, rtol=0, atol=1e-12)
+    assert r.iterations == loc.iterations[0] and r.converged == (loc.status[0] == 0)
+
+
+def _old_schema_est(unit, x):
+    """An estimate as schema version 1 wrote it (before csgp-ml's coop field)."""
+    return pack({"v": SCHEMA_VERSION - 1, "unit": unit, "iter": 0, "epoch": 0, "seq": 1, "x": x, "prev": x,
+                 "idle": False})
+
+
+async def test_an_old_schema_estimate_is_counted_invalid_by_agent_and_collector():
+    sc = _scenario(**{"algorithm.schedule": "synchronous"})
+    measurements, x0 = starting_points(sc, sc.seed, trials=1)
+    specs = agent_specs(sc, x0[0], algorithm="csgp-ml", cooperative=True, seed=sc.seed, measurements=measurements[0])
+    hub, keys = MemoryHub(), Keys(RUN)
+    me, bus = hub.bus(), WatchedBus(hub)
+    collector = Collector(hub.bus(), keys, specs, x0[0])
+    collector.attach()
+    agent = Agent(bus, RUN, "V1")
+    v2 = [float(x0[0, 1, 0]), float(x0[0, 1, 1]), float(sc.heights[1])]
+    async with asyncio.TaskGroup() as tg:
+        task = tg.create_task(agent.run())
+        await _bring_up(agent, bus, me, keys, specs["V1"], sc)
+        me.publish(keys.est("V2"), _old_schema_est("V2", v2))
+        me.publish(keys.est("V2"), encode_est("V2", 0, 2, v2, prev=v2, coop=[]))  # in order, after it
+        await agent.changes.wait_for(lambda: agent.neighbours.by_id["V2"].latest_iter == 0, WAIT_S)
+        await collector.changes.wait_for(lambda: collector.records["V2"].est_messages == 1, WAIT_S)
+        me.publish(keys.stop, encode_stop("test"))
+        counters = await asyncio.wait_for(task, 5)
+    assert counters["invalid"] == 1 and collector.records["V2"].invalid == 1
 
 
 async def test_specs_rounds_and_measurements_are_critical_messages():

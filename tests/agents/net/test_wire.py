@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from agents.net.wire import (
-    Keys, WireError, decode_beacon, decode_est, decode_meas, decode_report, decode_round, encode_beacon,
+    MAX_COOP_LINKS, SCHEMA_VERSION, Keys, WireError, decode_beacon, decode_est, decode_meas, decode_report, decode_round, encode_beacon,
     encode_est, encode_meas, encode_report, encode_round, pack,
 )
 
@@ -37,21 +37,32 @@ def test_meas_beacon_round_report_round_trip():
     assert decode_meas(encode_meas("V1", 0, ["pd1.L1"], [1e-6]), unit="V1")["rss"] == [1e-6]
     b = decode_beacon(encode_beacon("L1", [1.0, 1.0, 5.0], [0.0, 0.0, -1.0], 1.0, 1.0))
     assert b["id"] == "L1" and b["normal"] == [0.0, 0.0, -1.0]
-    assert decode_round(encode_round(4, ["V1", "V2"])) == {"round": 4, "members": ["V1", "V2"]}
+    assert decode_round(encode_round(4, ["V1", "V2"])) == {"round": 4, "members": ["V1", "V2"], "refine_from": None}
+    assert decode_round(encode_round(9, ["V1"], refine_from=7))["refine_from"] == 7
     assert decode_report(encode_report("V1", {"sent": 3}))["sent"] == 3
 
 
 def _est(**over):
-    m = {"v": 1, "unit": "V1", "iter": 1, "epoch": 0, "seq": 1, "x": [1.0, 2.0, 3.0]}
+    m = {"v": SCHEMA_VERSION, "unit": "V1", "iter": 1, "epoch": 0, "seq": 1, "x": [1.0, 2.0, 3.0]}
     m.update(over)
     return pack({k: v for k, v in m.items() if v is not ...})
+
+
+def test_est_round_trip_keeps_the_coop_measurements():
+    coop = [("down", "V2.led1", 1.25e-6, 1.3e-8), ("down", "V3.led1", 0.0, 2e-8)]
+    m = decode_est(encode_est("V1", 3, 1, [1.0, 2.0, 3.0], coop=coop), sender="V1", units=frozenset({"V1"}))
+    assert m["coop"] == tuple(coop)
+    assert decode_est(encode_est("V1", 3, 1, [1.0, 2.0, 3.0]), sender="V1")["coop"] is None
+    longest = [("p" * 64, "V" * 64 + "." + "l" * 64, 1.0, 1.0)] * MAX_COOP_LINKS
+    assert decode_est(encode_est("V1", 3, 1, [1.0] * 3, coop=longest), sender="V1")["coop"] == tuple(longest)
 
 
 @pytest.mark.parametrize("payload, match", [
     (b"\xc1", "not msgpack"),
     (b"", "not msgpack"),
     (msgpack.packb([1, 2, 3]), "expected a map"),
-    (_est(v=2), "schema version"),
+    (_est(v=SCHEMA_VERSION - 1), "schema version"),  # an estimate of the old schema, without coop
+    (_est(v=SCHEMA_VERSION + 1), "schema version"),
     (_est(v=True), "schema version"),
     (_est(v=...), "schema version"),
     (_est(x=[math.nan, 0.0, 0.0]), "finite"),
@@ -67,7 +78,13 @@ def _est(**over):
     (_est(lam=[-1.0]), "positive"),
     (_est(idle="yes"), "idle"),
     (msgpack.packb({1: 2}), "not msgpack"),
-    (msgpack.packb({"v": 1}) + b"\x00", "not msgpack"),
+    (msgpack.packb({"v": SCHEMA_VERSION}) + b"\x00", "not msgpack"),
+    (_est(coop=[["down", "V2.led1", 1e-6]]), "coop"),
+    (_est(coop=[["down", "V2.led1", 1e-6, 0.0]]), "sigma must be positive"),
+    (_est(coop=[["down", "V2.led1", math.nan, 1e-8]]), "finite"),
+    (_est(coop=[["a/b", "V2.led1", 1e-6, 1e-8]]), "coop"),
+    (_est(coop=[["down", "V2.led1", 1e-6, 1e-8]] * (MAX_COOP_LINKS + 1)), "coop"),
+    (_est(coop="down"), "coop"),
 ])
 def test_decode_est_rejects_malformed_payloads(payload, match):
     with pytest.raises(WireError, match=match):
@@ -83,7 +100,7 @@ def test_decode_rejects_non_bytes_and_oversized():
 
 def test_decode_meas_needs_matching_lengths_and_unit():
     with pytest.raises(WireError, match="rss"):
-        decode_meas(pack({"v": 1, "unit": "V1", "epoch": 0, "links": ["a.b"], "rss": [1.0, 2.0]}), unit="V1")
+        decode_meas(pack({"v": SCHEMA_VERSION, "unit": "V1", "epoch": 0, "links": ["a.b"], "rss": [1.0, 2.0]}), unit="V1")
     with pytest.raises(WireError, match="not 'V2'"):
         decode_meas(encode_meas("V1", 0, [], []), unit="V2")
 

@@ -12,7 +12,7 @@ import zenoh
 from numpy.testing import assert_allclose
 
 from agents.net.bus import zenoh_config
-from agents.net.wire import Keys, WireError, decode_est
+from agents.net.wire import SCHEMA_VERSION, Keys, WireError, decode_est
 from coordinator.scenario.shipped import DEFAULT_SCENARIO
 from coordinator.distributed.launch import LaunchOptions, free_loopback_endpoint, run_distributed
 from coordinator.run.runner import run_local
@@ -25,8 +25,8 @@ FLUSH_KEY = "vlpnet-test/fuzz/flushed"  # outside every run's keys
 
 def _malformed(rng: np.random.Generator, n: int, key_kind: str) -> bytes:
     """The n-th malformed payload; every kind is invalid for both estimate and measurement keys."""
-    est = {"v": 1, "unit": "V1", "iter": 1, "epoch": 0, "seq": 1, "x": [1.0, 2.0, 3.0]}
-    meas = {"v": 1, "unit": "V1", "epoch": 0, "links": ["pd1.L1"], "rss": [1e-6]}
+    est = {"v": SCHEMA_VERSION, "unit": "V1", "iter": 1, "epoch": 0, "seq": 1, "x": [1.0, 2.0, 3.0]}
+    meas = {"v": SCHEMA_VERSION, "unit": "V1", "epoch": 0, "links": ["pd1.L1"], "rss": [1e-6]}
     base = est if key_kind == "est" else meas
     vec = "x" if key_kind == "est" else "rss"
     kinds = [
@@ -36,7 +36,7 @@ def _malformed(rng: np.random.Generator, n: int, key_kind: str) -> bytes:
         lambda: msgpack.packb({**base, vec: [math.nan] * len(base[vec])}),  # NaN
         lambda: msgpack.packb({**base, vec: [math.inf, -math.inf, 0.0][: len(base[vec])]}),  # infinite
         lambda: msgpack.packb({**base, vec: [0.5] * 20_000}),  # huge array
-        lambda: msgpack.packb({**base, "v": 2}),  # unknown schema version
+        lambda: msgpack.packb({**base, "v": SCHEMA_VERSION - 1}),  # the old schema version
         lambda: msgpack.packb({**base, "v": "1"}),
         lambda: msgpack.packb({**base, "unit": "V9"}),  # an unknown unit
         lambda: msgpack.packb({**base, "epoch": "zero", "iter": "3"}),  # wrong types

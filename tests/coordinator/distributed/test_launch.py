@@ -14,7 +14,7 @@ from agents.net.bus import open_zenoh_bus, zenoh_config
 from agents.net.wire import Keys, encode_est, encode_stop
 from coordinator.scenario.shipped import DEFAULT_SCENARIO
 from coordinator.distributed.launch import LaunchOptions, free_loopback_endpoint, run_distributed
-from coordinator.run.runner import run_local
+from coordinator.run.runner import RunSpec, run_local
 from coordinator.scenario.model import load_scenario, scenario_from_dict
 
 
@@ -36,6 +36,27 @@ def _assert_equals_local(dist, sc):
     assert_allclose(hist, local.result.history, rtol=0, atol=1e-9)
     assert dist.outcome.result.iterations[0] == local.result.iterations[0]
     assert dist.stop_reason in ("converged", "max_iterations") and not dist.errors
+
+
+@pytest.mark.parametrize("network", ["thesis", "grid"])
+def test_zenoh_tasks_run_csgp_ml_as_the_local_engine(network):
+    """CSGP then the refinement rounds in the agents: the whole history, the final estimates, the
+    rounds and the status of the local csgp-ml (the thesis network, sequential; a 20-unit grid, synchronous)."""
+    from coordinator.scenario.grid import grid_scenario
+
+    if network == "thesis":
+        sc = load_scenario(DEFAULT_SCENARIO)
+    else:  # a short CSGP stage keeps it quick; the refinement then runs its 150 rounds
+        sc = scenario_from_dict(grid_scenario(20, schedule="synchronous", max_iterations=40), source="grid")
+    spec = RunSpec(algorithm="csgp-ml")
+    local = run_local(sc, spec).result
+    dist = run_distributed(sc, spec, LaunchOptions())
+    r = dist.outcome.result
+    assert r.history.shape == local.history.shape and local.extras["refine_rounds"][0] > 1
+    assert_allclose(r.history, local.history, rtol=0, atol=1e-9)
+    assert_allclose(r.x, local.x, rtol=0, atol=1e-9)
+    assert r.iterations[0] == local.iterations[0] and r.status[0] == local.status[0]
+    assert dist.messages["invalid"] == 0 and not dist.errors
 
 
 def _listening_addresses(pid: int) -> set[str]:
