@@ -24,7 +24,7 @@ from coordinator.scenario.model import Scenario
 
 __all__ = ["add_zenoh_args", "run_zenoh"]
 
-PER_NODE = "per-node"  # --processes without K
+PER_NODE = 0  # --processes without K (or K = 0): one process per node
 
 
 def add_zenoh_args(p: argparse.ArgumentParser) -> None:
@@ -32,7 +32,7 @@ def add_zenoh_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("zenoh engine (--engine zenoh)")
     g.add_argument("--processes", nargs="?", type=int, const=PER_NODE, metavar="K",
                    help="--processes K: spread the agents over K worker processes, each with one Zenoh session; "
-                        "--processes alone: one OS process per agent (and one for the medium and beacons); "
+                        "--processes alone (or 0): one OS process per agent (and one for the medium and beacons); "
                         "default: every node an asyncio task of this process")
     g.add_argument("--run-id", help="key prefix vlpnet/<run-id>/ (default: random); hand-run nodes need it")
     g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
@@ -82,8 +82,8 @@ def run_zenoh(args: argparse.Namespace, scenario: Scenario, spec: RunSpec, out: 
     if unknown:
         raise BadInput(f"--remote {unknown[0]!r}: not a unit, an anchor or 'medium'")
     try:
-        if args.processes not in (None, PER_NODE) and args.processes < 1:
-            raise BadInput(f"--processes K needs K >= 1, got {args.processes}")
+        if args.processes is not None and args.processes < 0:
+            raise BadInput(f"--processes K needs K >= 1 (or 0: one process per node), got {args.processes}")
         workers = 0 if args.processes in (None, PER_NODE) else args.processes
         options = LaunchOptions(processes=args.processes == PER_NODE, workers=workers, run_id=args.run_id,
                                 listen=tuple(args.listen),

@@ -66,3 +66,21 @@ def test_worker_count_and_one_process_per_node_exclude_each_other():
         LaunchOptions(processes=True, workers=2)
     with pytest.raises(ValueError, match="workers must be >= 0"):
         LaunchOptions(workers=-1)
+
+
+def test_cli_processes_k_runs_the_agents_on_k_workers(tmp_path):
+    import json
+
+    from coordinator.cli.main import main
+
+    code = main(["run", "--engine", "zenoh", "--processes", "2", "--quiet", "--out", str(tmp_path),
+                 "--set", 'algorithm.schedule="synchronous"'])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert code == 0 and summary["runtime"]["mode"] == "workers:2" and summary["complete"]
+
+
+def test_cli_processes_rejects_a_negative_count(capsys):
+    from coordinator.cli.main import main
+
+    assert main(["run", "--engine", "zenoh", "--processes", "-3", "--quiet"]) == 2
+    assert "--processes K needs K >= 1" in capsys.readouterr().err
