@@ -38,8 +38,12 @@ $(UV):
 	$(PYTHON) -m venv $(BOOT)
 	$(BOOT)/bin/python -m pip install -q --disable-pip-version-check uv==$(UV_VERSION)
 
+# After the install, one local and one Zenoh run of the default scenario compile the numba kernels
+# (~20 CPU s), which numba caches next to their sources: later runs and test processes load them.
 $(VENV_STAMP): uv.lock pyproject.toml | $(UV)
 	$(UV) sync --frozen -p $(PYTHON)
+	.venv/bin/vlpnet run --quiet --out .venv/warm-up
+	.venv/bin/vlpnet run --engine zenoh --quiet --out .venv/warm-up
 	touch $@
 
 clean:
