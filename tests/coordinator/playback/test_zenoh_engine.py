@@ -7,7 +7,7 @@ import pytest
 
 from coordinator.playback.loop import Playback
 from coordinator.playback.scenario import load_playback_scenario
-from coordinator.playback.zenoh_engine import zenoh_engine
+from coordinator.playback.zenoh_engine import zenoh_engine, zenoh_engine_factory
 from coordinator.playback.trajectories import highway
 from coordinator.scenario.shipped import SCENARIOS_DIR
 
@@ -99,3 +99,38 @@ def test_zenoh_engine_agents_subscribe_only_to_what_they_use(short_highway):
     coop, non_coop = pb.engine_stats
     assert any(coop for coop, _ in followed) and not any(non_coop for _, non_coop in followed)
     assert coop["agents"]["received"] > 0 and non_coop["agents"]["received"] == 0
+
+
+def test_zenoh_engine_in_worker_processes_equals_local_engine(short_highway):
+    """--processes 2: the agents in two worker processes, the coordinator here; same trace."""
+    scenario, tr = short_highway
+    tr = tr.take_epochs(14)
+    local = Playback(scenario, tr, modes=(True, False))
+    local.run()
+    zen = Playback(scenario, tr, modes=(True, False), engine_factory=zenoh_engine_factory(processes=2))
+    zen.run()
+    assert zen.epochs_done == tr.n_epochs and (zen.started, zen.stopped) == (local.started, local.stopped)
+    for a, b in zip(local.tracks, zen.tracks):
+        has = np.isfinite(a.estimate)
+        assert np.array_equal(has, np.isfinite(b.estimate)) and has.any()
+        assert np.max(np.abs(a.estimate[has] - b.estimate[has])) <= 1e-9
+    coop, _ = zen.engine_stats
+    assert coop["agents"]["sent"] > 0 and coop["membership"]["started"] == local.started
+
+
+def test_zenoh_engine_worker_agent_failure_names_the_vehicle(short_highway):
+    scenario, tr = short_highway
+    engines = []
+
+    def make(n, options):
+        engines.append(zenoh_engine_factory(processes=1)(n, options))
+        return engines[-1]
+
+    def kill(k, n):  # a worker process dies under its agents
+        if k == 3:
+            engines[0].workers[0][0].kill()
+
+    pb = Playback(scenario, tr.take_epochs(8), modes=(True,), engine_factory=make)
+    with pytest.raises(RuntimeError, match=r"agent of vehicle \d+ ended.*worker process 0 exited"):
+        pb.run(progress=kill)
+    assert pb.epochs_done == 3 and engines[0].closed

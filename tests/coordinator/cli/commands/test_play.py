@@ -203,3 +203,29 @@ def test_play_the_shipped_sumo_trace(repo_root, tmp_path):
     rows = list(csv.DictReader(open(out / "trace.csv")))
     assert {r["vehicle"] for r in rows} <= {f"cars.{k}" for k in range(34)} | {f"trucks.{k}" for k in range(6)}
     assert any(r["fix"] == "1" for r in rows)
+
+
+def test_play_zenoh_in_worker_processes_realtime_reports_late_epochs(small, tmp_path, capsys):
+    out = tmp_path / "rt"
+    assert main(["play", str(small), "--engine", "zenoh", "--processes", "2", "--realtime", "--no-coop",
+                 "--epochs", "4", "--no-recording", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] and summary["realtime"]["paced"]
+    late = summary["realtime"]["late_epochs"]
+    assert 0 <= late <= 4 and summary["realtime"]["max_late_s"] >= 0
+    printed = capsys.readouterr().out
+    assert f"realtime: {late} of 4 epochs late" in printed and "/estimate/*" in printed
+    local = tmp_path / "local"
+    assert main(["play", str(small), "--no-coop", "--epochs", "4", "--no-recording", "--quiet", "--out", str(local)]) == 0
+    rows = {d: _rows(d / "trace.csv") for d in (out, local)}
+    assert [(r["vehicle"], r["est_x_m"], r["est_y_m"]) for r in rows[out]] == \
+        [(r["vehicle"], r["est_x_m"], r["est_y_m"]) for r in rows[local]]
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--processes", "2"], "--processes and --listen apply to --engine zenoh"),
+    (["--engine", "zenoh", "--processes", "-1"], "--processes must be >= 0"),
+])
+def test_play_bad_processes_exits_2(small, tmp_path, capsys, extra, message):
+    assert main(["play", str(small), "--out", str(tmp_path / "o"), "--quiet", *extra]) == 2
+    assert message in capsys.readouterr().err
