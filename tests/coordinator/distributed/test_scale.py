@@ -1,5 +1,7 @@
 """The distributed runtime at scale: 200 agents over Zenoh make the local engine's estimates, bit
-for bit over the whole history, as tasks of one process and spread over two worker processes."""
+for bit over the whole history, as tasks of one process and spread over two worker processes
+(csgp-ml's first refinement round searches the room for every unit: its 200-unit runs are slow;
+tests/coordinator/distributed/test_launch.py runs it on 20 units in CI)."""
 
 import numpy as np
 import pytest
@@ -29,13 +31,15 @@ def _assert_equals_local(dist, sc) -> None:
     assert all(u["reported"] for u in dist.units.values()), "every agent sent its counters"
 
 
-@pytest.mark.parametrize("algorithm", ["ccgp", pytest.param("csgp", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("algorithm", ["ccgp", pytest.param("csgp", marks=pytest.mark.slow),
+                                       pytest.param("csgp-ml", marks=pytest.mark.slow)])
 def test_200_agents_as_tasks_equal_the_local_engine(algorithm):
     sc = _grid(200, algorithm)
     _assert_equals_local(run_distributed(sc, options=LaunchOptions(timeout_s=600, ready_timeout_s=300)), sc)
 
 
-@pytest.mark.parametrize("algorithm", ["csgp", pytest.param("ccgp", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("algorithm", ["csgp", pytest.param("ccgp", marks=pytest.mark.slow),
+                                       pytest.param("csgp-ml", marks=pytest.mark.slow)])
 def test_200_agents_on_two_worker_processes_equal_the_local_engine(algorithm):
     sc = _grid(200, algorithm, seed=2)
     dist = run_distributed(sc, options=LaunchOptions(workers=2, timeout_s=600, ready_timeout_s=300))
