@@ -142,12 +142,24 @@ class MemoryBus:
 
 
 def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: Sequence[str] = (),
-                 lease_ms: int = 2000):
+                 lease_ms: int = 2500):
     """A Zenoh config with multicast scouting off and explicit endpoints only.
 
-    The lease (``transport/link/tx/lease``) bounds how long a frozen peer stays alive: 2 s makes a
-    freeze visible in under 3 s (measured: a SIGSTOPped peer's liveliness DELETE after 1.9 s,
-    against about 9 s with the default 10 s lease).
+    Liveness. A link is declared dead when nothing has arrived on it for ``lease`` ms
+    (``transport/link/tx/lease``); an idle link carries ``keep_alive`` keep-alives per lease. Two
+    bounds pull apart: a hung (SIGSTOPped) node must be noticed within 3 s, and a node that is
+    merely starved of CPU must not be declared lost. The detection time is the lease itself
+    (measured with an agent process frozen at iteration 10: 2.00 s with a 2 s lease in 3 of 3
+    runs; 2.50 s with 2.5 s in 3 of 3 runs beside two CPU hogs on 2 cores; about 9 s with Zenoh's
+    default 10 s). A starved node survives a silence of up to lease - lease / keep_alive. Measured
+    with two CPU hogs beside 40 synchronous rounds on 2 cores: 200 agents as tasks of one process
+    (one shared session) lost none with leases of 0.6, 1, 2 s; 60 agents as one process each lost 2
+    with 0.6 s and 7 with 1 s (keep_alive 4), none with 2 s. So the lease is 2.5 s (detection
+    2.5 s, 0.5 s short of the bound) and keep_alive 10 (a keep-alive every 250 ms on an idle link),
+    which tolerates 2.25 s of silence, against 0.75 s at 1 s / 4 where losses began and 1.5 s at
+    the former 2 s / 4. With 2.5 s / 10: 200 agents as tasks, beside the hogs, lost none and all
+    reported; 200 agents as one process each (load average about 190) lost none in the 300 s
+    their start-up took.
     Shared memory is off: by default (zenoh 1.10) every session that sends a message above 3 KB
     maps its own 16 MiB SHM pool, which took a 50-vehicle playback (one session per agent, the
     resent iterate histories over 3 KB) from 0.12 to 1.5 GiB; our messages are small and a few.
@@ -161,7 +173,7 @@ def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: S
     c.insert_json5("listen/endpoints", json.dumps(list(listen)))
     c.insert_json5("connect/endpoints", json.dumps(list(connect)))
     c.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
-    c.insert_json5("transport/link/tx/keep_alive", "4")
+    c.insert_json5("transport/link/tx/keep_alive", "10")
     c.insert_json5("transport/shared_memory/enabled", "false")
     return c
 

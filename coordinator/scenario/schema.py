@@ -295,7 +295,7 @@ class CommsSpec(StrictModel):
     resend_ms: Annotated[float, Field(gt=0)] = 20.0  # re-publish the latest estimate while waiting
     period_ms: Annotated[float, Field(ge=0)] = 1.0  # asynchronous schedule: pause between updates
     compute_jitter_ms: Annotated[float, Field(ge=0)] = 0.0  # asynchronous: extra random pause
-    lease_ms: Annotated[int, Field(ge=500, le=60_000)] = 2000  # Zenoh lease: a freeze shows in ~lease
+    lease_ms: Annotated[int, Field(ge=500, le=60_000)] = 2500  # Zenoh lease: a freeze shows after ~lease
 
 
 class FaultSpec(StrictModel):
