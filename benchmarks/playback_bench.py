@@ -4,11 +4,13 @@ The shipped highway scenario (50 vehicles, 60 s at 10 Hz) played in the cooperat
 as ``vlpnet play`` would with one engine; ``--epochs`` shortens it. Prints figures, asserts
 nothing. Real-time factor = simulated seconds / wall seconds (> 1: faster than real time); the
 CPU-time variant divides by this process's CPU time, which is what "one core" means on a
-machine shared with other jobs. The Zenoh engine (one asyncio agent and Zenoh session per
-vehicle, all in this process) runs the same playback; the suite plays it over fewer epochs.
+machine shared with other jobs. The Zenoh engine (one asyncio agent per vehicle, the agents of a
+process on one shared session) runs the same playback, with its agents in this process and in
+``ZENOH_PROCESSES`` worker processes; the suite plays it over fewer epochs. With workers, the CPU
+time is this process's (the coordinator and the medium) plus the workers' (``cpu_workers_s``).
 Peak RSS is this process's high-water mark after the run (the Zenoh run follows the local one).
 
-    python -m benchmarks.playback_bench [--epochs N] [--both-modes] [--engine local|zenoh]
+    python -m benchmarks.playback_bench [--epochs N] [--both-modes] [--engine local|zenoh] [--processes K]
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from coordinator.scenario.shipped import SCENARIOS_DIR
 __all__ = ["run", "suite", "main"]
 
 SCENARIO = SCENARIOS_DIR / "highway.toml"
-ZENOH_EPOCHS = 100  # the suite's Zenoh playback: the first 10 s (a full 60 s takes minutes there)
+ZENOH_EPOCHS = 100  # the suite's Zenoh playback: the first 10 s
+ZENOH_PROCESSES = 2  # the suite's worker processes (one per core of a 2-core machine)
 
 
 def run(args: argparse.Namespace | None = None) -> dict:
@@ -45,16 +48,19 @@ def run(args: argparse.Namespace | None = None) -> dict:
 
         factory = {"engine_factory": zenoh_engine_factory(processes=processes), "engine_name": "zenoh"}
     pb = Playback(scenario, tr, modes=(True, False) if both else (True,), **factory)
+    children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     pb.run()
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the workers, joined at the engines' close
+    workers = (children.ru_utime + children.ru_stime) - (children0.ru_utime + children0.ru_stime)
     simulated = float(tr.times_s[-1] - tr.times_s[0])
     return {
         "suite": "playback", "engine": engine, "processes": processes if engine == "zenoh" else None,
         "scenario": scenario.name, "vehicles": len(tr.vehicle_ids), "epochs": pb.epochs_done,
-        "modes": len(pb.modes), "simulated_s": simulated, "wall_s": wall, "cpu_s": cpu,
+        "modes": len(pb.modes), "simulated_s": simulated, "wall_s": wall, "cpu_s": cpu, "cpu_workers_s": workers,
         "epochs_per_s": pb.epochs_done / wall, "realtime_factor": simulated / wall,
-        "realtime_factor_cpu": simulated / cpu if cpu > 0 else None,
+        "realtime_factor_cpu": simulated / (cpu + workers) if cpu + workers > 0 else None,
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,  # this process so far (Linux: KiB)
     }
 
@@ -64,12 +70,16 @@ def suite(console, *, trials=None, quick: bool = False) -> dict:
 
     ``trials`` does not apply to a playback; ``quick`` plays the first 50 epochs (local) and 10
     (zenoh). The local engine's figures keep their ``playback_*`` keys; the Zenoh engine's are
-    ``playback_zenoh_*``.
+    ``playback_zenoh_*`` (agents in this process) and ``playback_zenoh_workers_*`` (in
+    ``ZENOH_PROCESSES`` worker processes).
     """
     from rich.table import Table
 
+    zenoh_epochs = 10 if quick else ZENOH_EPOCHS
     runs = {"local": run(argparse.Namespace(epochs=50 if quick else None, engine="local")),
-            "zenoh": run(argparse.Namespace(epochs=10 if quick else ZENOH_EPOCHS, engine="zenoh"))}
+            "zenoh": run(argparse.Namespace(epochs=zenoh_epochs, engine="zenoh")),
+            f"zenoh, {ZENOH_PROCESSES} workers": run(argparse.Namespace(epochs=zenoh_epochs, engine="zenoh",
+                                                                        processes=ZENOH_PROCESSES))}
     local = runs["local"]
     table = Table(title=f"playback: {local['scenario']}, {local['vehicles']} vehicles, cooperative")
     for col in ("engine", "epochs", "simulated (s)", "wall (s)", "CPU (s)", "epochs/s", "real-time factor (wall)",
@@ -77,12 +87,15 @@ def suite(console, *, trials=None, quick: bool = False) -> dict:
         table.add_column(col, justify="right")
     for name, f in runs.items():
         cpu_rtf = f["realtime_factor_cpu"]
-        table.add_row(name, str(f["epochs"]), f"{f['simulated_s']:.1f}", f"{f['wall_s']:.1f}", f"{f['cpu_s']:.1f}",
+        cpu = f"{f['cpu_s']:.1f}" + (f" + {f['cpu_workers_s']:.1f}" if f["processes"] else "")
+        table.add_row(name, str(f["epochs"]), f"{f['simulated_s']:.1f}", f"{f['wall_s']:.1f}", cpu,
                       f"{f['epochs_per_s']:.1f}", f"{f['realtime_factor']:.2f}", "-" if cpu_rtf is None else f"{cpu_rtf:.2f}",
                       f"{f['peak_rss_mib']:.0f}")
     console.print(table)
     out = {f"playback_{k}": v for k, v in local.items() if k not in ("suite", "engine")}
     out.update({f"playback_zenoh_{k}": v for k, v in runs["zenoh"].items() if k not in ("suite", "engine", "scenario")})
+    out.update({f"playback_zenoh_workers_{k}": v for k, v in runs[f"zenoh, {ZENOH_PROCESSES} workers"].items()
+                if k not in ("suite", "engine", "scenario")})
     return out
 
 

@@ -1,8 +1,7 @@
 """One vehicle's tracking agent on a ``Bus``: the Zenoh side of ``agents.playback.engine``.
 
 The agent lives while its vehicle is on the road: it subscribes to its own epoch inputs
-(``play/<vehicle>``) and to the iterates of the other vehicles (``track/*``), then declares its
-liveliness token ``alive/agent/<vehicle>`` (the coordinator waits for it before the first input).
+(``play/<vehicle>``), then declares its liveliness token ``alive/agent/<vehicle>`` (the coordinator waits for it before the first input).
 Per epoch it does exactly what ``LocalPlaybackEngine`` does for its row:
 
 1. predict from its previous estimate with its own odometry (``agents.playback.odometry.dead_reckon``);
@@ -13,7 +12,11 @@ Per epoch it does exactly what ``LocalPlaybackEngine`` does for its row:
    the local engine) and which of its own LEDs' links they heard, then run its bounded CSGP
    iterations and csgp-ml refinement rounds (``agents.playback.tracker.EpochSolver``) on those
    links. Synchronous schedule: x^(n+1) is computed once every neighbour's x^(n) is in (the round
-   barrier); a neighbour whose budget is spent ("final") stays at its last iterate.
+   barrier); a neighbour whose budget is spent ("final") stays at its last iterate. With no
+   neighbour to wait for, the whole budget runs in one compiled call and goes out as one final
+   message with the history (and the links heard), which stands for all the epoch's iterates;
+4. publish the final estimate on ``estimate/<vehicle>`` (critical): what the coordinator, and
+   any live listener, receives; a repeated input of the epoch just played sends it again.
 
 It subscribes to a vehicle's iterates when it hears that vehicle (a cooperative agent only: a
 non-cooperative one needs nobody's) and unsubscribes once it has not heard it for
@@ -22,8 +25,9 @@ fewer than one at a time, and iterates nobody uses are load on every link. When 
 nothing new for ``RESEND_S`` it re-sends its latest iterate with the epoch's history, then again
 after twice as long, up to ``RESEND_MAX_S``: a message lost under load, or sent before a new
 neighbour's subscription reached the router, costs time, never a different result, and 50 agents
-idle at the end of an epoch do not flood the router at 10 Hz each. Inputs of an epoch already
-played are ignored.
+idle at the end of an epoch do not flood the router at 10 Hz each. A received re-send whose
+iterates are all stored already, or one of an epoch already played, is dropped before its
+history is validated.
 
 The epoch loop and the re-sender live in one ``asyncio.TaskGroup``; the task ends when it is
 cancelled (the vehicle left), and the caller closes the bus. ``_on_track`` notifies
@@ -47,7 +51,7 @@ from agents.playback.tracker import EpochSolver, TrackerOptions, epoch_problem
 from agents.playback.wire import (
     HEARD_FIELDS, PlayKeys, decode_play, decode_track, encode_estimate, encode_track, vehicle_name,
 )
-from agents.net.wire import Keys, WireError
+from agents.net.wire import Keys, WireError, unpack
 from anchors.initialisation import strongest_led
 from channel.network import Network
 
@@ -133,6 +137,8 @@ class PlaybackAgent:
             return
         self.counters["received"] += 1
         try:
+            if self._stale(unpack(payload), sender):
+                return
             m = decode_track(payload, sender=sender)
             vehicle = int(sender[1:])
         except (WireError, ValueError):
@@ -148,6 +154,18 @@ class PlaybackAgent:
         if m["final"]:
             self._final[slot] = m["iter"]
         self.changes.notify()
+
+    def _stale(self, head: object, sender: str) -> bool:
+        """A message of an epoch played, or of a run whose every iterate is stored already (a re-send):
+        dropped before its history is validated."""
+        epoch = head.get("epoch") if isinstance(head, dict) else None
+        if not isinstance(epoch, int) or isinstance(epoch, bool):
+            return False
+        if epoch < self._played:
+            return True
+        slot = (epoch, int(sender[1:]))
+        last = self._final.get(slot)
+        return last is not None and len(self._iterates.get(slot, ())) > last
 
     def _iterate(self, epoch: int, vehicle: int, n: int) -> tuple[bool, np.ndarray | None]:
         """(available, x) of x_vehicle^(n) in ``epoch``; past its final iteration, its last iterate."""
