@@ -157,8 +157,9 @@ def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: S
     with 0.6 s and 7 with 1 s (keep_alive 4), none with 2 s. So the lease is 2.5 s (detection
     2.5 s, 0.5 s short of the bound) and keep_alive 10 (a keep-alive every 250 ms on an idle link),
     which tolerates 2.25 s of silence, against 0.75 s at 1 s / 4 where losses began and 1.5 s at
-    the former 2 s / 4. With 2.5 s / 10: 200 agents as tasks, beside the hogs, lost none and all
-    reported; 200 agents as one process each (load average about 190) lost none in the 300 s
+    the former 2 s / 4. With 2.5 s / 10, beside the hogs, 200 agents as tasks, 200 agents on 4
+    worker processes and 60 agents as one process each lost none and all reported; 200 agents as
+    one process each (load average about 190) lost none in the 300 s
     before the run gave up waiting for them all to be ready (spawning 200 processes beside the
     hogs takes longer than that on 2 cores).
     Shared memory is off: by default (zenoh 1.10) every session that sends a message above 3 KB
