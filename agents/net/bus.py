@@ -159,9 +159,9 @@ def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: S
     which tolerates 2.25 s of silence, against 0.75 s at 1 s / 4 where losses began and 1.5 s at
     the former 2 s / 4. With 2.5 s / 10, beside the hogs, 200 agents as tasks, 200 agents on 4
     worker processes and 60 agents as one process each lost none and all reported; 200 agents as
-    one process each (load average about 190) lost none in the 300 s
-    before the run gave up waiting for them all to be ready (spawning 200 processes beside the
-    hogs takes longer than that on 2 cores).
+    one process each (load average about 190) lost none in the 300 s before the run gave up
+    waiting for them all to be ready (spawning 200 processes beside the hogs takes longer than
+    that on 2 cores).
     Shared memory is off: by default (zenoh 1.10) every session that sends a message above 3 KB
     maps its own 16 MiB SHM pool, which took a 50-vehicle playback (one session per agent, the
     resent iterate histories over 3 KB) from 0.12 to 1.5 GiB; our messages are small and a few.
