@@ -22,7 +22,7 @@ from agents.playback.runtime import PlaybackAgent
 from agents.playback.tracker import TrackerOptions
 from agents.playback.wire import vehicle_name
 
-__all__ = ["AgentHost", "COUNTERS"]
+__all__ = ["AgentHost", "COUNTERS", "warm_up"]
 
 COUNTERS = ("sent", "received", "invalid", "send_failed")
 
@@ -76,3 +76,23 @@ class AgentHost:
 
     async def aclose(self) -> None:
         await self.stop(list(self.tasks))
+
+
+def warm_up(options: TrackerOptions) -> None:
+    """Load the compiled updates (numba's cache, or a compilation) before the first epoch: a
+    vehicle under one street light, solved once at once and once step by step. Without it the
+    first epoch of a process pays for the loading (about a second), and a realtime run starts late."""
+    import numpy as np
+
+    from agents.playback.runtime import local_link_network
+    from agents.playback.tracker import EpochSolver, epoch_problem
+
+    e = {"tx": np.array([-1]), "pd": np.array([[0.0, 0.0, 1.5, 0.0, 0.0, 1.0, 1e-4]]),
+         "em": np.array([[0.0, 0.0, 8.0, 0.0, 0.0, -1.0, 20.0, 1.0]]), "rss": np.array([1e-6]),
+         "sigma": np.array([1e-8])}
+    net, _, links = local_link_network(e)
+    problem = epoch_problem(net, links["rss"], links["sigma"], np.zeros(1, bool), options,
+                            broadcast=links["broadcast"])
+    for first in (True, False):
+        solver = EpochSolver(problem, np.array([0]), np.array([[0.5, 0.5]]), np.array([first]), options)
+        solver.run() if first else solver.step(0)

@@ -23,34 +23,39 @@ import signal
 from multiprocessing.connection import Connection
 
 from agents.net.bus import ZenohSession, zenoh_config
-from agents.playback.host import AgentHost
+from agents.playback.host import AgentHost, warm_up
 from agents.playback.tracker import TrackerOptions
 
-__all__ = ["start_worker", "serve"]
+__all__ = ["spawn_worker", "wait_ready", "serve"]
 
 READY_TIMEOUT_S = 60.0  # a worker imports numpy, numba and zenoh, then opens its session
 
 
-def start_worker(name: str, endpoint: str, run_id: str, n_vehicles: int, options: TrackerOptions,
+def spawn_worker(name: str, endpoint: str, run_id: str, n_vehicles: int, options: TrackerOptions,
                  lease_ms: int) -> tuple[multiprocessing.Process, Connection]:
-    """A started worker process and the coordinator's end of its control pipe (once it is ready)."""
+    """A started worker process and the coordinator's end of its control pipe (``wait_ready`` next:
+    spawn them all first, so that they import and connect in parallel)."""
     ctx = multiprocessing.get_context("spawn")
     parent, child = ctx.Pipe()
     proc = ctx.Process(target=serve, args=(child, endpoint, run_id, n_vehicles, options, lease_ms), name=name,
                        daemon=True)
     proc.start()
     child.close()
-    if not parent.poll(READY_TIMEOUT_S):
+    return proc, parent
+
+
+def wait_ready(proc: multiprocessing.Process, conn: Connection) -> None:
+    """Wait for the worker's ``("ready",)``; RuntimeError if it fails or takes READY_TIMEOUT_S."""
+    if not conn.poll(READY_TIMEOUT_S):
         proc.kill()
-        raise RuntimeError(f"playback worker {name} did not start within {READY_TIMEOUT_S:.0f} s")
+        raise RuntimeError(f"playback worker {proc.name} did not start within {READY_TIMEOUT_S:.0f} s")
     try:
-        reply = parent.recv()
+        reply = conn.recv()
     except EOFError:
         reply = ("exited",)
     if reply != ("ready",):
         proc.join(5.0)
-        raise RuntimeError(f"playback worker {name} failed to start: {reply!r} (exit code {proc.exitcode})")
-    return proc, parent
+        raise RuntimeError(f"playback worker {proc.name} failed to start: {reply!r} (exit code {proc.exitcode})")
 
 
 def serve(conn: Connection, endpoint: str, run_id: str, n_vehicles: int, options: TrackerOptions,
@@ -96,6 +101,7 @@ async def _serve(conn: Connection, endpoint: str, run_id: str, n_vehicles: int, 
         elif msg[0] == "close" and not closing.done():
             closing.set_result(None)
 
+    warm_up(options)  # the compiled updates, before the coordinator counts on this worker
     loop.add_reader(conn.fileno(), on_command)
     conn.send(("ready",))
     try:

@@ -36,7 +36,7 @@ import numpy as np
 from agents.net.bus import ZenohBus, ZenohSession, zenoh_config
 from agents.net.waiting import Changes
 from agents.playback.engine import EpochInput, EpochOutput, PlaybackError
-from agents.playback.host import COUNTERS, AgentHost
+from agents.playback.host import COUNTERS, AgentHost, warm_up
 from agents.playback.tracker import TrackerOptions
 from agents.playback.wire import PlayKeys, decode_estimate, encode_play, vehicle_name
 from agents.net.wire import Keys, WireError
@@ -120,17 +120,19 @@ class ZenohPlaybackEngine:
             self._session = ZenohSession(zenoh_config(mode="client", connect=[self.endpoint], lease_ms=lease_ms),
                                          self.loop)
             self.host = AgentHost(self._session.bus, self.run_id, n_vehicles, options, on_ended=self._agent_ended)
+            warm_up(options)
         else:
             self._start_workers()
 
     def _start_workers(self) -> None:
-        from coordinator.playback.workers import start_worker
+        from coordinator.playback.workers import spawn_worker, wait_ready
 
         try:
-            for w in range(self.processes):
-                proc, conn = start_worker(f"vlpnet-play-{self.run_id}-w{w}", self.endpoint, self.run_id,
-                                          self.n_vehicles, self.options, self.lease_ms)
-                self.workers.append((proc, conn))
+            for w in range(self.processes):  # all at once: they import and connect in parallel
+                self.workers.append(spawn_worker(f"vlpnet-play-{self.run_id}-w{w}", self.endpoint, self.run_id,
+                                                 self.n_vehicles, self.options, self.lease_ms))
+            for w, (proc, conn) in enumerate(self.workers):
+                wait_ready(proc, conn)
                 self.loop.add_reader(conn.fileno(), self._on_worker, w)
         except BaseException:
             self.close()
