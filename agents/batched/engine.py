@@ -30,6 +30,7 @@ from typing import Callable, Literal
 import numpy as np
 
 from agents.algorithms.steps import STEPS, initial_step_sizes
+from agents.batched.interrupts import signals_between_iterations
 from agents.sets import LambertianSets
 from agents.stopping import delta_reached, squared_step
 from anchors.estimators.base import EstimateResult, Status
@@ -123,27 +124,29 @@ def run_engine(
 
     advance = _advance_fused if opts.kernel == "fused" else _advance_steps
     interrupted = False
-    n = 0
+    done = 0  # iterations advanced and recorded
     try:
-        for n in range(opts.max_iterations):
-            if running.size == 0:
-                residuals = residuals[:n]
-                break
-            delta_sq, finite = advance(sets, z, lam, running, iterations, projections, opts)
-            residuals[n] = np.sum(np.sqrt(delta_sq)) / (trials * n_units)  # eq. 5.103
-            if step_norms is not None:
-                step_norms[running, n] = np.sqrt(delta_sq)
-            if history is not None:
-                history.append(z.copy())
-            stop = delta_reached(delta_sq, opts.delta)
-            status[running[~finite]] = Status.NON_FINITE
-            status[running[stop & finite]] = Status.DELTA_REACHED
-            running = running[~stop & finite]
-            if progress is not None:
-                progress(n + 1, running.size)
+        with signals_between_iterations() as check:  # Ctrl-C lands between iterations, never inside one
+            for n in range(opts.max_iterations):
+                check()
+                if running.size == 0:
+                    break
+                delta_sq, finite = advance(sets, z, lam, running, iterations, projections, opts)
+                residuals[n] = np.sum(np.sqrt(delta_sq)) / (trials * n_units)  # eq. 5.103
+                if step_norms is not None:
+                    step_norms[running, n] = np.sqrt(delta_sq)
+                if history is not None:
+                    history.append(z.copy())
+                stop = delta_reached(delta_sq, opts.delta)
+                status[running[~finite]] = Status.NON_FINITE
+                status[running[stop & finite]] = Status.DELTA_REACHED
+                running = running[~stop & finite]
+                done = n + 1
+                if progress is not None:
+                    progress(n + 1, running.size)
     except KeyboardInterrupt:  # Ctrl-C: hand back the iterates so far as a valid partial result
         interrupted = True
-        residuals = residuals[:n]
+    residuals = residuals[:done]
 
     extras = {"interrupted": interrupted}
     if step_norms is not None:

@@ -155,8 +155,10 @@ def test_fused_engine_interrupt_returns_valid_partial_result():
 
     r = run_engine(sets, z0, EngineOptions(record_history=True, kernel="fused"), progress=stop_at_five)
     assert r.extras["interrupted"]
-    assert len(r.residuals) == 4 and r.history.shape[0] == 5
+    # the five iterations it made are all on record: residuals, history (with the start) and counters agree
+    assert len(r.residuals) == 5 and r.history.shape[0] == 6
     assert np.all(np.isfinite(r.x)) and np.all(r.iterations == 5)
+    np.testing.assert_array_equal(r.history[-1], r.x)
 
 
 def test_project_unit_matches_project_halfspaces(rng):
