@@ -19,7 +19,7 @@ Per epoch it does exactly what ``LocalPlaybackEngine`` does for its row:
    any live listener, receives; a repeated input of the epoch just played sends it again.
 
 It subscribes to a vehicle's iterates when it hears that vehicle (a cooperative agent only: a
-non-cooperative one needs nobody's) and unsubscribes once it has not heard it for
+non-cooperative one needs nobody's, and sends none: only its estimates) and unsubscribes once it has not heard it for
 ``KEEP_SUBSCRIPTION_EPOCHS``: on a highway every vehicle meets many others over a minute but hears
 fewer than one at a time, and iterates nobody uses are load on every link. When it has sent
 nothing new for ``RESEND_S`` it re-sends its latest iterate with the epoch's history, then again
@@ -207,8 +207,9 @@ class PlaybackAgent:
 
     def _sent(self, epoch: int, message: bytes, final: bool) -> None:
         self._final_now = final
-        self.bus.publish(self.play_keys.track(self.unit), message)
-        self.counters["sent"] += 1
+        if self.options.cooperative:  # non-cooperative agents use nobody's iterates: none are sent
+            self.bus.publish(self.play_keys.track(self.unit), message)
+            self.counters["sent"] += 1
         self._sent_seq += 1
         self._sent_at = asyncio.get_running_loop().time()
         if final:  # the epoch's result, for the coordinator and any live listener
@@ -227,6 +228,8 @@ class PlaybackAgent:
         not wake it: at 13-200 iterates an epoch that would be a task switch each). It must
         outlive any failed send (a congested or reconnecting session): a resender that died
         silently would leave a lost iterate lost and its neighbours waiting."""
+        if not self.options.cooperative:
+            return  # its iterates go to nobody, and its estimates are critical messages
         loop = asyncio.get_running_loop()
         delays, seen = resend_delays(), self._sent_seq
         due = self._sent_at + next(delays)
