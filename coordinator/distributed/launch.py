@@ -2,9 +2,11 @@
 
 Topology: the coordinator's Zenoh session is the hub, in router mode, listening on explicit
 endpoints (by default one free ``tcp/127.0.0.1`` port chosen at start, so parallel runs never
-collide); every node is a client of it with its own session, in this process (asyncio tasks) or
-in its own OS process (``spawn``). A peer-mode hub does not forward between its spokes, hence
-router + clients. Multicast scouting is off, every key
+collide). Nodes in this process (asyncio tasks) have their own buses on the hub's session, so
+their messages are delivered by Zenoh inside the session (at 200 agents this halved a round: each
+put no longer crosses a loopback link to reach the coordinator); nodes in other processes (one
+per node, or K workers, ``spawn``) are its clients. A peer-mode hub does not forward between its
+spokes, hence router + clients. Multicast scouting is off, every key
 lives under ``vlpnet/<run-id>/``. Nodes named in ``remote`` are started by hand elsewhere
 (``vlpnet medium|anchor|agent ... --connect <hub endpoint>``); the coordinator waits for them.
 
@@ -27,7 +29,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from agents.net.agent_spec import DISTRIBUTED_ALGORITHMS
-from agents.net.bus import ZenohBus, zenoh_config
+from agents.net.bus import ZenohBus, ZenohSession, zenoh_config
 from agents.net.wire import Keys, encode_stop
 from anchors.estimators.base import EstimateResult, Status
 from anchors.node import beacons_of
@@ -107,7 +109,8 @@ class _Setup:
     run_id: str
     keys: Keys
     listen: tuple[str, ...]
-    hub: ZenohBus
+    hub_session: ZenohSession  # the router; in-process nodes have their buses on it too
+    hub: ZenohBus  # the coordinator's own bus on it
     collector: Collector
 
 
@@ -178,11 +181,12 @@ def _set_up(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress: Pr
     run_id = opts.run_id or f"run-{secrets.token_hex(4)}"
     keys = Keys(run_id)
     listen = opts.listen or (free_loopback_endpoint(),)
-    hub = ZenohBus(zenoh_config(mode="router", listen=listen, connect=opts.connect,
-                                lease_ms=scenario.spec.comms.lease_ms))
+    hub_session = ZenohSession(zenoh_config(mode="router", listen=listen, connect=opts.connect,
+                                            lease_ms=scenario.spec.comms.lease_ms))
+    hub = hub_session.bus()
     collector = Collector(hub, keys, specs, z0[0])
     collector.attach()
-    return _Setup(scenario, run, opts, progress, z0, run_id, keys, tuple(listen), hub, collector)
+    return _Setup(scenario, run, opts, progress, z0, run_id, keys, tuple(listen), hub_session, hub, collector)
 
 
 async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress: Progress | None) -> DistributedOutcome:
@@ -197,7 +201,7 @@ async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress:
     try:
         async with asyncio.TaskGroup() as nodes:
             sup = Supervisor(s.run_id, s.listen[0], lease_ms=scenario.spec.comms.lease_ms, processes=opts.processes,
-                             tg=nodes, workers=opts.workers)
+                             tg=nodes, workers=opts.workers, session=s.hub_session)
             faults = _Faults(scenario, sup, s.collector.t0)
             _start_nodes(sup, scenario, s.run.seed, s.collector.specs, set(opts.remote))
             reason, rounds = "cancelled", None
@@ -210,6 +214,7 @@ async def _run(scenario: Scenario, spec: RunSpec, opts: LaunchOptions, progress:
             loop.remove_signal_handler(signal.SIGINT)
         s.collector.finish_downtime()
         await s.hub.aclose()
+        s.hub_session.close()
     if rounds is None:
         rounds = _partial(s.collector, history)
     end = _End(reason, rounds, time.perf_counter() - start, faults.events, sup.errors)

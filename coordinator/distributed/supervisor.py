@@ -45,12 +45,13 @@ class Supervisor:
     """The nodes of one run; every node task lives in the caller's TaskGroup."""
 
     def __init__(self, run_id: str, endpoint: str, *, lease_ms: int, processes: bool, tg: asyncio.TaskGroup,
-                 workers: int = 0) -> None:
+                 workers: int = 0, session: ZenohSession | None = None) -> None:
         self.run_id, self.endpoint, self.lease_ms, self.processes, self.tg = run_id, endpoint, lease_ms, processes, tg
         self.handles: dict[str, _Handle] = {}
         self.errors: dict[str, str] = {}
         self._ctx = multiprocessing.get_context("spawn")
-        self._session: ZenohSession | None = None  # the in-process nodes' shared session
+        self._session = session  # the in-process nodes' shared session (default: a client of endpoint)
+        self._owns_session = session is None
         self._pool = WorkerPool(workers, run_id, endpoint, lease_ms, self._record_error) if workers else None
 
     def _record_error(self, name: str, text: str) -> None:
@@ -147,5 +148,5 @@ class Supervisor:
                 os.kill(p.pid, signal.SIGKILL)  # also ends a stopped (frozen) process
         for p in procs:
             await asyncio.to_thread(p.join, 2.0)
-        if self._session is not None:
+        if self._session is not None and self._owns_session:
             self._session.close()
