@@ -30,7 +30,7 @@ from anchors.estimators.constraints import Boolean, Constraint, Interval, OneOf,
 from channel.lambertian import los_gain, los_gain_gradient
 from channel.network import Network
 
-__all__ = ["MultistartMLE"]
+__all__ = ["MultistartMLE", "problems_of"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +102,7 @@ def _problem(network: Network, links: np.ndarray, units: np.ndarray, sigma_w: np
     )
 
 
-def _problems(network: Network, sigma_w: np.ndarray, heights: np.ndarray, dim: int,
+def problems_of(network: Network, sigma_w: np.ndarray, heights: np.ndarray, dim: int,
               cooperative: bool) -> list[tuple[_Problem, np.ndarray, np.ndarray]]:
     """The independent parts of eq. 5.9 as (problem, link indices, columns of z (units*dim,)).
 
@@ -219,7 +219,7 @@ class MultistartMLE(Validated):
         box = np.asarray(self.room, dtype=float)[:dim]
         upper = np.tile(box, n_units)
         starts = rng.uniform(0.0, upper, size=(trials, self.n_starts, n_units * dim))
-        problems = _problems(network, sigma_w, heights, dim, self.cooperative)
+        problems = problems_of(network, sigma_w, heights, dim, self.cooperative)
         x = np.empty((trials, n_units * dim))
         cost, nfev = np.zeros(trials), np.zeros(trials, dtype=int)
         for t in range(trials):

@@ -109,3 +109,13 @@ def test_coordinator_does_not_import_benchmarks():
     wrong = [(name, m) for name, imports in GRAPH.items() if name.startswith("coordinator")
              for m, _ in imports if m.split(".")[0] == "benchmarks"]
     assert wrong == []
+
+
+def test_tests_do_not_import_private_names():
+    private = []
+    for path in sorted((ROOT / "tests").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] in PACKAGES:
+                private += [f"{path.relative_to(ROOT)}: {node.module}.{a.name}" for a in node.names
+                            if a.name.startswith("_") and not a.name.startswith("__")]
+    assert private == []

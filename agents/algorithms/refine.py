@@ -37,7 +37,7 @@ from agents.algorithms.grid_start import grid_start
 from agents.algorithms.refine_guard import GuardOptions, guard
 from agents.unit_links import LinkValues, UnitLinks, link_values
 
-__all__ = ["RefineOptions", "RefineStep", "refine_step", "local_covariance", "nonlinearity"]
+__all__ = ["RefineOptions", "RefineStep", "refine_step", "gauss_newton_step", "local_covariance", "nonlinearity"]
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ def local_covariance(values: LinkValues) -> np.ndarray:
     return np.linalg.pinv(values.information(), hermitian=True)
 
 
-def _gauss_newton(links: UnitLinks, rows, z, positions, cov, room, opts: RefineOptions) -> np.ndarray:
+def gauss_newton_step(links: UnitLinks, rows, z, positions, cov, room, opts: RefineOptions) -> np.ndarray:
     """``inner_iterations`` backtracking Gauss-Newton steps on C_j, batched over (trials, rows)."""
     eye = np.eye(z.shape[-1])
     for _ in range(opts.inner_iterations):
@@ -150,7 +150,7 @@ def refine_step(
     room = np.asarray(room, dtype=float)
     if explore and opts.grid_step_m is not None:
         z_rows = grid_start(links, rows, z_rows, positions, cov, room=room, step_m=opts.grid_step_m)
-    candidate = _gauss_newton(links, rows, z_rows, positions, cov, room, opts)
+    candidate = gauss_newton_step(links, rows, z_rows, positions, cov, room, opts)
     at_candidate = link_values(links, rows, candidate, positions, cov)
     at_anchor = link_values(links, rows, mu_rows, positions, cov)
     cov_candidate = local_covariance(at_candidate)

@@ -1,6 +1,6 @@
 """The message bus a node talks to: a ``Bus`` protocol with a Zenoh and an in-memory implementation.
 
-After httpx's transports (STYLE.md §4): nodes see only ``publish``, ``subscribe``,
+After httpx's transports: nodes see only ``publish``, ``subscribe``,
 ``declare_token``, ``watch`` (liveliness) and ``aclose``. ``ZenohBus`` wraps one Zenoh session;
 ``MemoryBus`` buses attached to one ``MemoryHub`` deliver to each other in-process, so runtime
 tests need no network.

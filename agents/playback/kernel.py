@@ -176,7 +176,7 @@ def refine_round(t, j, z, mu, pos, k):
     grad = np.empty((funcs, 2))
     damping, backtracks, max_cond, sigmas, max_nl = k[0], int(k[1]), k[2], k[3], k[4]
     x0, x1 = z[0], z[1]
-    for _ in range(int(k[5])):  # _gauss_newton
+    for _ in range(int(k[5])):  # gauss_newton_step
         cost, _v = _values(t, j, x0, x1, pos, residual, grad, weight, True)
         h00, h01, h11 = _information(grad, weight)
         trace = h00 + h11

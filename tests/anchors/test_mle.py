@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from anchors.estimators.base import Status
-from anchors.mle import MultistartMLE, _problems
+from anchors.mle import MultistartMLE, problems_of
 from channel.fisher import crlb_per_unit
 from channel.links import link_gains, links_in_view
 from channel.measurements import draw_measurements
@@ -62,7 +62,7 @@ def _rmse_2d(x: np.ndarray) -> float:
 def test_mle_jacobian_matches_finite_differences(net, rng, dim, cooperative):
     p_hat = link_gains(net, TRUTH) + SIGMA_W * rng.standard_normal(net.n_links)
     z_true = TRUTH[:, :dim].ravel()
-    for problem, links, cols in _problems(net, _sigma(net), TRUTH[:, 2], dim, cooperative):
+    for problem, links, cols in problems_of(net, _sigma(net), TRUTH[:, 2], dim, cooperative):
         z = z_true[cols] + 0.2 * rng.standard_normal(len(cols))  # all links stay in view
         h = 1e-6
         steps = h * np.eye(len(z))

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from agents.algorithms.refine import RefineOptions, _gauss_newton, local_covariance, nonlinearity, refine_step
+from agents.algorithms.refine import RefineOptions, gauss_newton_step, local_covariance, nonlinearity, refine_step
 from agents.batched.csgp_ml import refine_csgp
 from agents.batched.engine import EngineOptions, run_engine
 from agents.sets import build_sets, with_heights
@@ -47,7 +47,7 @@ def test_gauss_newton_never_increases_the_cost(at_power):
     opts = RefineOptions(inner_iterations=3)
     rows = np.array([0])
     before = link_values(links, rows, z[:, rows], positions).cost()
-    new = _gauss_newton(links, rows, z[:, rows], positions, None, np.array([10.0, 10.0]), opts)
+    new = gauss_newton_step(links, rows, z[:, rows], positions, None, np.array([10.0, 10.0]), opts)
     after = link_values(links, rows, new, positions).cost()
     assert np.all(after <= before) and np.any(after < before)
     assert np.all((new >= 0) & (new <= 10))
@@ -83,5 +83,5 @@ def test_a_unit_with_no_link_in_view_takes_no_step(thesis):
     links = build_unit_links(network, meas, np.full(network.n_links, SIGMA_W), heights=None, cooperative=False)
     above = np.array([[[2.0, 3.0, 10.0], [7.0, 8.0, 12.0]]])
     assert np.all(link_values(links, np.arange(2), above, above).information() == 0)
-    out = _gauss_newton(links, np.arange(2), above, above, None, np.full(3, 20.0), RefineOptions())
+    out = gauss_newton_step(links, np.arange(2), above, above, None, np.full(3, 20.0), RefineOptions())
     assert_allclose(out, above, atol=0)

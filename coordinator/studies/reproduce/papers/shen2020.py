@@ -31,7 +31,7 @@ from coordinator.scenario.pose_problem import pose_setup
 from coordinator.scenario.model import load_scenario
 from coordinator.scenario.shipped import SCENARIOS_DIR
 
-__all__ = ["claims", "path_poses", "receiver_model"]
+__all__ = ["claims", "path_poses", "receiver_model", "pose_problem_at"]
 
 PAPER = "shen2020"
 SCENARIO = SCENARIOS_DIR / "shen2020.toml"
@@ -79,20 +79,21 @@ def _sigma(snr_db: float) -> float:
     return REFERENCE_W / 10 ** (snr_db / 20)  # the paper's SNR definition
 
 
-def _problem(model: PoseModel, snr_db: float) -> PoseProblem:
+def pose_problem_at(model: PoseModel, snr_db: float) -> PoseProblem:
+    """The pose problem of Shen 2020's receiver at an SNR: every PD hears every LED, the room box."""
     return PoseProblem(model, np.ones((model.n_pds, model.n_leds), bool), _sigma(snr_db), np.array([8.0, 6.0, 3.0]))
 
 
 def _crbs(model, r, R, snr_db) -> np.ndarray:
     """(n, 2) sqrt tr CRB_r (m) and sqrt tr CRB_u (rad) at each pose."""
-    p = _problem(model, snr_db)
+    p = pose_problem_at(model, snr_db)
     return np.array([[b.position_m, b.orientation] for b in
                      (pose_crb(model, ri, Ri, p.sigma_w, p.observed) for ri, Ri in zip(r, R))])
 
 
 def _monte_carlo(model, r, R, snr_db, trials, estimators, rng, history=False):
     """name -> (per-point position RMSE (n,) m, orientation RMSE (n,) rad, history RMSE curves or None)."""
-    p = _problem(model, snr_db)
+    p = pose_problem_at(model, snr_db)
     rr, RR = np.repeat(r, trials, axis=0), np.repeat(R, trials, axis=0)
     y = pose_gains(model, rr, RR) + p.sigma_w * rng.standard_normal((len(rr), model.n_pds, model.n_leds))
     out = {}
@@ -157,7 +158,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
 
     # noiseless convergence (Sec. III)
     rn, Rn = path_poses(np.linspace(0, 2 * np.pi, size["noiseless"], endpoint=False))
-    p0 = _problem(model, 20.0)
+    p0 = pose_problem_at(model, 20.0)
     y0 = pose_gains(model, rn, Rn)
     worst = {}
     for name, est in (("IPM", SpoInteriorPoint()), ("GN", SpoGaussNewton())):

@@ -27,13 +27,14 @@ from anchors.estimators.pointing.trilateration import Trilateration
 from channel.finite_differences import central_differences
 from channel.pose.pointing import pointing_gains, pointing_jacobian
 from channel.pose.bounds import pointing_crb
+from channel.pose.receiver import PoseModel
 from coordinator.studies.reproduce.claims import Claim, figures_dir
 from coordinator.locate.figures import write_convergence_figure
 from coordinator.scenario.pose_problem import pose_setup
 from coordinator.scenario.model import load_scenario
 from coordinator.scenario.shipped import SCENARIOS_DIR
 
-__all__ = ["claims", "random_problem"]
+__all__ = ["claims", "random_problem", "pointing_model", "run_estimator"]
 
 PAPER = "zhou2018"
 SCENARIO = SCENARIOS_DIR / "zhou2018.toml"
@@ -42,7 +43,8 @@ _SIZES = {True: {"trials": 30, "snr": (0.0, 20.0, 40.0), "snr_trials": 15},
 _ROOM = np.array([9.0, 9.0, 4.0])
 
 
-def _model():
+def pointing_model() -> PoseModel:
+    """The one-PD receiver model of the shipped Zhou 2018 scenario (its LEDs, PD and room)."""
     return pose_setup(load_scenario(SCENARIO)).problem.model
 
 
@@ -63,7 +65,7 @@ def random_problem(model, rng: np.random.Generator, snr_db: float):
     return PoseProblem(model, lit[None], sigma, _ROOM, height_m=float(x[2])), x, u
 
 
-def _run(estimators, model, rng, snr_db, trials, progress=None, history=False):
+def run_estimator(estimators, model, rng, snr_db, trials, progress=None, history=False):
     """name -> dict(pos (n,), ori (n,), wall_s, curves) over ``trials`` random poses.
 
     Poses and noise come from ``rng``; each estimator gets its own stream per trial, spawned
@@ -122,7 +124,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
     size = _SIZES[bool(quick)]
     figures = figures_dir(out_dir)  # where the report looks (coordinator.studies.reproduce.papers contract)
     rng = np.random.default_rng(2018)
-    model = _model()
+    model = pointing_model()
     found: list[Claim] = []
 
     def claim(figure, statement, paper_value, vlpnet_value, holds, reason=""):
@@ -149,7 +151,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
 
     estimators = {"PASS": Pass(), "PSO": ParticleSwarm(), "SA": SimulatedAnnealing(), "NRP": NewtonRaphson(),
                   "Tri": Trilateration()}
-    res, crb_p, crb_o = _run(estimators, model, rng, 20.0, size["trials"], progress, history=True)
+    res, crb_p, crb_o = run_estimator(estimators, model, rng, 20.0, size["trials"], progress, history=True)
     n = size["trials"]
     stats = {k: (v["pos"].mean(), np.median(v["pos"]), v["ori"].mean(), np.median(v["ori"])) for k, v in res.items()}
     pass_pos, _, pass_ori, _ = stats["PASS"]
@@ -178,7 +180,7 @@ def claims(*, quick: bool, out_dir: Path, progress) -> list[Claim]:
                              title=f"Zhou 2018, Figs. 4-5: RMSE vs iteration, 20 dB, {n} random poses")
 
     snrs = size["snr"]
-    sweep = [_run({"PASS": Pass()}, model, rng, s, size["snr_trials"])[0]["PASS"] for s in snrs]
+    sweep = [run_estimator({"PASS": Pass()}, model, rng, s, size["snr_trials"])[0]["PASS"] for s in snrs]
     medians = [float(np.median(v["pos"])) for v in sweep]
     falls = all(b < a for a, b in zip(medians, medians[1:]))
     listed = ", ".join(f"{s:g} dB: {m:.4f} m" for s, m in zip(snrs, medians))

@@ -6,7 +6,7 @@ import pytest
 from anchors.estimators.pointing.annealing import SimulatedAnnealing
 from anchors.estimators.pointing.pass_search import Pass, acceptance_probability, detection_directions
 from anchors.estimators.pointing.pso import ParticleSwarm
-from coordinator.studies.reproduce.papers.zhou2018 import _model, _run
+from coordinator.studies.reproduce.papers.zhou2018 import pointing_model, run_estimator
 
 
 def test_detection_points_lie_on_a_circle_normal_to_u(rng):
@@ -35,7 +35,7 @@ def test_searches_spend_the_same_likelihood_budget(zhou_setup):
 
 def _ranking(trials, seed):
     """Mean position error of each search over the same random poses (Zhou 2018 Sec. VI-A setup, 20 dB)."""
-    res, _, _ = _run({"PASS": Pass(), "PSO": ParticleSwarm(), "SA": SimulatedAnnealing()}, _model(),
+    res, _, _ = run_estimator({"PASS": Pass(), "PSO": ParticleSwarm(), "SA": SimulatedAnnealing()}, pointing_model(),
                      np.random.default_rng(seed), 20.0, trials)
     return {k: v["pos"].mean() for k, v in res.items()}
 
@@ -55,7 +55,7 @@ def test_pass_beats_pso_and_sa_at_an_equal_budget_over_200_poses():
 @pytest.mark.slow
 @pytest.mark.timeout(3600)  # minutes on a loaded 2-core machine
 def test_pass_error_falls_with_snr():
-    model = _model()
-    medians = [np.median(_run({"PASS": Pass()}, model, np.random.default_rng(9), snr, 60)[0]["PASS"]["pos"])
+    model = pointing_model()
+    medians = [np.median(run_estimator({"PASS": Pass()}, model, np.random.default_rng(9), snr, 60)[0]["PASS"]["pos"])
                for snr in (0.0, 20.0, 40.0)]
     assert medians[0] > medians[1] > medians[2]

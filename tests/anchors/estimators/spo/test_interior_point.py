@@ -6,13 +6,13 @@ import pytest
 from anchors.estimators.spo.interior_point import SpoInteriorPoint
 from channel.pose.receiver import pose_gains, rotation_errors
 from channel.pose.bounds import pose_crb
-from coordinator.studies.reproduce.papers.shen2020 import _problem, path_poses, receiver_model
+from coordinator.studies.reproduce.papers.shen2020 import pose_problem_at, path_poses, receiver_model
 
 
 def _efficiency(r, R, trials, seed):
     """(position RMSE / CRB, orientation RMSE / CRB), both averaged over the poses as in the paper."""
     model = receiver_model()
-    p = _problem(model, 20.0)
+    p = pose_problem_at(model, 20.0)
     rr, RR = np.repeat(r, trials, axis=0), np.repeat(R, trials, axis=0)
     rng = np.random.default_rng(seed)
     y = pose_gains(model, rr, RR) + p.sigma_w * rng.standard_normal((len(rr), model.n_pds, model.n_leds))

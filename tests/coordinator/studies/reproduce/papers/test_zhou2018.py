@@ -8,7 +8,7 @@ from coordinator.studies.reproduce.papers import zhou2018
 
 
 def test_random_problem_observes_the_lit_leds_only(rng):
-    model = zhou2018._model()
+    model = zhou2018.pointing_model()
     problem, x, u = next(c for c in (zhou2018.random_problem(model, rng, 20.0) for _ in range(20)) if c is not None)
     from channel.pose.pointing import pointing_gains
 
