@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 __all__ = ["Bus", "MessageHandler", "LivenessHandler", "MemoryHub", "MemoryBus", "ZenohSession", "ZenohBus", "zenoh_config",
-           "key_matches", "open_zenoh_bus"]
+           "key_matches", "open_zenoh_bus", "DEFAULT_LEASE_MS"]
 
 MessageHandler = Callable[[str, bytes], None]
 LivenessHandler = Callable[[str, bool], None]
@@ -141,8 +141,11 @@ class MemoryBus:
 # --- zenoh -------------------------------------------------------------------------------------
 
 
+DEFAULT_LEASE_MS = 2500  # why this value: see zenoh_config
+
+
 def zenoh_config(*, mode: str = "client", listen: Sequence[str] = (), connect: Sequence[str] = (),
-                 lease_ms: int = 2500):
+                 lease_ms: int = DEFAULT_LEASE_MS):
     """A Zenoh config with multicast scouting off and explicit endpoints only.
 
     Liveness. A link is declared dead when nothing has arrived on it for ``lease`` ms

@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal, NamedTuple, Union, get_args, get_ori
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 from scipy.spatial.transform import Rotation
 
+from agents.net.bus import DEFAULT_LEASE_MS
 from channel.noise import CALIBRATED_BANDWIDTH_HZ
 
 __all__ = [
@@ -295,7 +296,7 @@ class CommsSpec(StrictModel):
     resend_ms: Annotated[float, Field(gt=0)] = 20.0  # re-publish the latest estimate while waiting
     period_ms: Annotated[float, Field(ge=0)] = 1.0  # asynchronous schedule: pause between updates
     compute_jitter_ms: Annotated[float, Field(ge=0)] = 0.0  # asynchronous: extra random pause
-    lease_ms: Annotated[int, Field(ge=500, le=60_000)] = 2500  # Zenoh lease: a freeze shows after ~lease
+    lease_ms: Annotated[int, Field(ge=500, le=60_000)] = DEFAULT_LEASE_MS  # Zenoh lease: a freeze shows after ~lease
 
 
 class FaultSpec(StrictModel):

@@ -14,6 +14,7 @@ import signal
 
 from rich.console import Console
 
+from agents.net.bus import DEFAULT_LEASE_MS
 from coordinator.errors import BadInput
 from coordinator.cli.args import add_scenario_args, scenario_from_args
 
@@ -27,7 +28,8 @@ def _bus_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
                    help="also listen here (implies --mode peer); default: listen nowhere")
     p.add_argument("--mode", choices=("client", "peer"), help="Zenoh mode (default: client, or peer with --listen)")
-    p.add_argument("--lease-ms", type=int, default=2000, help="Zenoh lease in ms; a hung node is noticed after it")
+    p.add_argument("--lease-ms", type=int, default=DEFAULT_LEASE_MS,
+                   help=f"Zenoh lease in ms; a hung node is noticed after it (default {DEFAULT_LEASE_MS})")
     p.add_argument("--wait", type=float, default=60.0, help="keep trying to reach the hub for this many s (default 60)")
 
 
