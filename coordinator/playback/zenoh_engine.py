@@ -106,19 +106,18 @@ class ZenohPlaybackEngine:
         self._finals: dict[int, tuple[np.ndarray | None, int]] = {}
         self._epoch = -1
         self.changes = Changes()  # notified by the handlers, failed agents and the workers' reports
-        self.hub = ZenohBus(zenoh_config(mode="router", listen=[self.endpoint], connect=list(connect),
-                                         lease_ms=lease_ms), self.loop)
+        # the router; the agents this process hosts have their buses on it too (delivery in the session)
+        self._session = ZenohSession(zenoh_config(mode="router", listen=[self.endpoint], connect=list(connect),
+                                                  lease_ms=lease_ms), self.loop)
+        self.hub = self._session.bus()
         self.hub.subscribe(self.play_keys.estimate(), self._on_estimate)
         self.hub.watch(self.keys.alive("agent"), self._on_alive)
         self.hub.declare_token(self.keys.alive("coordinator", self.run_id))
         self.host: AgentHost | None = None
-        self._session: ZenohSession | None = None
         self.workers: list = []  # (process, pipe) per worker
         self._replies: dict[int, asyncio.Future] = {}
         self._worker_totals = dict.fromkeys(COUNTERS, 0)  # counters of workers that closed
         if processes == 0:
-            self._session = ZenohSession(zenoh_config(mode="client", connect=[self.endpoint], lease_ms=lease_ms),
-                                         self.loop)
             self.host = AgentHost(self._session.bus, self.run_id, n_vehicles, options, on_ended=self._agent_ended)
             warm_up(options)
         else:
@@ -326,7 +325,6 @@ class ZenohPlaybackEngine:
                 self.loop.run_until_complete(asyncio.wait_for(self.host.aclose(), 10.0))
                 self._worker_totals = self.host.counters()
                 self.host = None
-                self._session.close()
             for reply in self.loop.run_until_complete(self._ask(("close",))).values():
                 if reply[0] == "closed":
                     for k, v in reply[1].items():
@@ -341,5 +339,6 @@ class ZenohPlaybackEngine:
                 conn.close()
             self.running.clear()
             self.loop.run_until_complete(self.hub.aclose())
+            self._session.close()
         finally:
             self.loop.close()
