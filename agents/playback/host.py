@@ -7,9 +7,14 @@ cost one session and one link to the router, not 50). The coordinator's engine u
 its own process (``vlpnet play --engine zenoh``) or one per worker process (``--processes K``,
 ``coordinator.playback.workers``).
 
-An agent task that ends on its own (an error, or cancelled from outside) is a failure of the
-playback: ``on_ended(index, error)`` reports it (error None for a cancellation) so that the
-engine stops the run naming the vehicle.
+Every agent task lives in the host's ``asyncio.TaskGroup``. Agents enter and leave with the
+vehicles, at the call of code that runs outside the group (the engine's epoch loop, a worker's
+command reader), so one serving task holds the group open from ``open()`` to ``aclose()``.
+
+An agent task that ends on its own (an error, a return, or cancelled from outside) is a failure of
+the playback: ``on_ended(index, error)`` reports it (error None but for an exception) so that the
+engine stops the run naming the vehicle; the agent catches its own error, so one failed vehicle
+does not cancel the group's other agents before the engine has said which one failed.
 """
 
 from __future__ import annotations
@@ -37,26 +42,50 @@ class AgentHost:
         self.tasks: dict[int, asyncio.Task] = {}
         self.agents: dict[int, PlaybackAgent] = {}
         self._stopped = dict.fromkeys(COUNTERS, 0)  # counters of the agents that stopped
+        self._group = asyncio.TaskGroup()
+        self._closing: asyncio.Future[None] | None = None
+        self._serving: asyncio.Task | None = None
+
+    async def open(self) -> None:
+        """Enter the host's task group; one serving task holds it until ``aclose``."""
+        loop = asyncio.get_running_loop()
+        self._closing, entered = loop.create_future(), loop.create_future()
+
+        async def serve() -> None:
+            async with self._group:
+                entered.set_result(None)
+                await self._closing
+
+        self._serving = loop.create_task(serve(), name="vlpnet-play-host")
+        await entered
 
     def start(self, index: int) -> asyncio.Task:
-        task = asyncio.get_running_loop().create_task(self._agent(index), name=f"vlpnet-play-{vehicle_name(index)}")
-        task.add_done_callback(lambda t: self._done(index, t))
+        task = self._group.create_task(self._agent(index), name=f"vlpnet-play-{vehicle_name(index)}")
         self.tasks[index] = task
         return task
 
-    def _done(self, index: int, task: asyncio.Task) -> None:
-        if self.tasks.get(index) is task:  # not stopped by the host: the agent failed or was killed
-            self.on_ended(index, None if task.cancelled() else task.exception())
+    def stop_soon(self, indices) -> None:
+        """``stop`` as a task of the group, for a caller that cannot wait (a command reader)."""
+        self._group.create_task(self.stop(indices))
 
     async def _agent(self, index: int) -> None:
         bus = self.make_bus()
         agent = self.agents[index] = PlaybackAgent(bus, self.run_id, index, self.n_vehicles, self.options)
+        me, error = asyncio.current_task(), None
         try:
             await agent.run()
+        except asyncio.CancelledError:
+            if self.tasks.get(index) is me:  # cancelled, but not by stop(): the vehicle is lost
+                self.on_ended(index, None)
+            raise
+        except Exception as exc:  # reported below; it must not cancel the other vehicles' agents
+            error = exc
         finally:
             for k, v in self.agents.pop(index).counters.items():
                 self._stopped[k] += v
             await bus.aclose()
+        if self.tasks.get(index) is me:  # ended on its own, not stopped by the host
+            self.on_ended(index, error)
 
     async def stop(self, indices) -> None:
         """Cancel the agents of ``indices`` and wait until their buses are closed (tokens gone)."""
@@ -75,7 +104,11 @@ class AgentHost:
         return out
 
     async def aclose(self) -> None:
+        """Stop every agent, then leave the task group."""
         await self.stop(list(self.tasks))
+        if self._serving is not None:
+            self._closing.set_result(None)
+            await self._serving
 
 
 def warm_up(options: TrackerOptions) -> None:

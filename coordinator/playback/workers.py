@@ -81,8 +81,8 @@ async def _serve(conn: Connection, endpoint: str, run_id: str, n_vehicles: int, 
         conn.send(("failed", index, repr(exc)))
 
     host = AgentHost(session.bus, run_id, n_vehicles, options, on_ended=ended)
+    await host.open()
     closing = loop.create_future()
-    stopping: set[asyncio.Task] = set()
 
     def on_command() -> None:
         try:
@@ -93,9 +93,7 @@ async def _serve(conn: Connection, endpoint: str, run_id: str, n_vehicles: int, 
             for j in msg[1]:
                 host.start(int(j))
         elif msg[0] == "stop":
-            task = loop.create_task(host.stop(msg[1]))
-            stopping.add(task)
-            task.add_done_callback(stopping.discard)
+            host.stop_soon(msg[1])
         elif msg[0] == "stats":
             conn.send(("stats", host.counters()))
         elif msg[0] == "close" and not closing.done():

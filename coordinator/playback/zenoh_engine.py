@@ -119,6 +119,7 @@ class ZenohPlaybackEngine:
         self._worker_totals = dict.fromkeys(COUNTERS, 0)  # counters of workers that closed
         if processes == 0:
             self.host = AgentHost(self._session.bus, self.run_id, n_vehicles, options, on_ended=self._agent_ended)
+            self.loop.run_until_complete(self.host.open())
             warm_up(options)
         else:
             self._start_workers()
