@@ -41,7 +41,10 @@ def signals_between_iterations() -> Iterator[Callable[[], None]]:
 
     try:
         yield check
-    finally:
+    except BaseException:  # an error on its way out is not replaced by a pending Ctrl-C
         for s, h in deferred.items():
             signal.signal(s, h)
-        check()  # a signal that came during the last iteration is not lost
+        raise
+    for s, h in deferred.items():
+        signal.signal(s, h)
+    check()  # a signal that came during the last iteration is not lost

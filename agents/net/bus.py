@@ -265,8 +265,13 @@ class ZenohSession:
 
 
 def _fan_out(handlers: list[MessageHandler], key: str, payload: bytes) -> None:
+    """Every handler gets the sample, whatever the others do: a failing one is reported as the loop
+    reports a failing callback (a round message shared by a process's agents must reach them all)."""
     for handler in list(handlers):
-        handler(key, payload)
+        try:
+            handler(key, payload)
+        except Exception as exc:
+            asyncio.get_running_loop().call_exception_handler({"message": "bus handler failed", "exception": exc})
 
 
 class ZenohBus:

@@ -35,6 +35,7 @@ group, and the bus is closed by the caller's exit stack. The handlers notify ``A
 from __future__ import annotations
 
 import asyncio
+import collections
 import dataclasses
 import math
 import time
@@ -84,7 +85,7 @@ class Agent:
         self._seq = 0
         self._last_msg: bytes | None = None
         self._published_at: float | None = None
-        self._pace_s = 0.0
+        self._intervals: collections.deque[float] = collections.deque(maxlen=8)  # between new estimates
         self.neighbours: NeighbourTable | None = None
         self._refinement: UnitRefinement | None = None  # csgp-ml
         self._impair: Impairments | None = None
@@ -186,15 +187,15 @@ class Agent:
 
     # --- publishing ----------------------------------------------------------------------------
     def _publish_est(self, iteration: int, x: np.ndarray, prev: np.ndarray, lam: np.ndarray, idle: bool) -> None:
-        now = self.clock()
-        if self._published_at is not None:  # the agent's own pace: an EWMA of the time between new estimates
-            self._pace_s += 0.2 * ((now - self._published_at) - self._pace_s)
-        self._published_at = now
         self._seq += 1
         coop = None if self._refinement is None else self._refinement.coop
         self._last_msg = encode_est(self.unit, iteration, self._seq, x.tolist(), prev=prev.tolist(),
                                     lam=np.ravel(lam).tolist(), idle=idle, coop=coop)
         self._send(self._last_msg)
+        now = self.clock()
+        if self._published_at is not None:
+            self._intervals.append(now - self._published_at)
+        self._published_at = now
 
     def _send(self, msg: bytes) -> None:
         if self.frozen:
@@ -203,10 +204,13 @@ class Agent:
         self.counters["sent"] += 1
 
     async def _republisher(self) -> None:
-        """Re-send the latest estimate while nothing new is computed: first after resend_ms or two
-        of the agent's own rounds, whichever is longer (in the usual cadence the next estimate
-        comes first, so nothing is re-sent), then at doubling intervals up to RESEND_MAX_S
-        (``agents.net.resend``)."""
+        """Re-send the latest estimate while nothing new is computed: first after resend_ms or two of
+        the agent's fastest recent rounds, whichever is longer (capped at RESEND_MAX_S), then at
+        doubling intervals up to RESEND_MAX_S (``agents.net.resend``).
+
+        In the usual cadence the next estimate comes first and nothing is re-sent; the fastest of
+        the last rounds, not their mean, sets the wait, because a lost message lengthens a round
+        and a wait that followed the mean grew with every loss."""
         resend_s = self.spec.comms.resend_ms / 1000.0
         delays, last = backoff(resend_s, RESEND_MAX_S), None
         while True:
@@ -214,7 +218,8 @@ class Agent:
             if self._last_msg is not None and self._last_msg is last:
                 self._send(self._last_msg)
             else:
-                delays = backoff(max(resend_s, 2.0 * self._pace_s), RESEND_MAX_S)
+                pace = min(self._intervals, default=0.0)
+                delays = backoff(min(max(resend_s, 2.0 * pace), RESEND_MAX_S), RESEND_MAX_S)
             last = self._last_msg
 
     # --- waiting -------------------------------------------------------------------------------

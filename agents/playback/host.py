@@ -107,7 +107,8 @@ class AgentHost:
         """Stop every agent, then leave the task group."""
         await self.stop(list(self.tasks))
         if self._serving is not None:
-            self._closing.set_result(None)
+            if not self._closing.done():
+                self._closing.set_result(None)
             await self._serving
 
 

@@ -23,7 +23,7 @@ from typing import Any
 from agents.net.bus import ZenohBus, ZenohSession, zenoh_config
 from agents.net.runtime import Agent
 from coordinator.distributed.nodes import node_process, run_node
-from coordinator.distributed.workers import WorkerPool
+from coordinator.distributed.workers import WorkerPool, describe_failure
 
 __all__ = ["Supervisor"]
 
@@ -64,7 +64,7 @@ class Supervisor:
         except asyncio.CancelledError:
             raise
         except Exception as exc:  # a node that fails is a lost node, as a crashed process would be
-            self.errors[name] = f"{type(exc).__name__}: {exc}"
+            self.errors[name] = describe_failure(exc)
 
     def start(self, name: str, role: str, node: Any, payload: dict, incarnation: int = 0) -> None:
         h = _Handle(role, node, payload, incarnation=incarnation, in_worker=role == "agent" and self._pool is not None)

@@ -24,7 +24,14 @@ from typing import Any
 from agents.net.bus import ZenohSession, zenoh_config
 from agents.net.runtime import Agent
 
-__all__ = ["WorkerPool", "worker_process"]
+__all__ = ["WorkerPool", "worker_process", "describe_failure"]
+
+
+def describe_failure(exc: BaseException) -> str:
+    """One line for a node that failed; an agent's TaskGroup error by the first error inside it."""
+    while isinstance(exc, BaseExceptionGroup) and exc.exceptions:
+        exc = exc.exceptions[0]
+    return f"{type(exc).__name__}: {exc}"
 
 
 class WorkerPool:
@@ -103,7 +110,7 @@ def worker_process(run_id: str, endpoint: str, lease_ms: int, pipe: Connection) 
                 await agent.run()
             except Exception as exc:  # a failing agent is a lost node; the others go on
                 with contextlib.suppress(BrokenPipeError, OSError):
-                    pipe.send(("error", agent.unit, f"{type(exc).__name__}: {exc}"))
+                    pipe.send(("error", agent.unit, describe_failure(exc)))
             finally:
                 await bus.aclose()
 

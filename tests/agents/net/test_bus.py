@@ -110,3 +110,26 @@ async def test_zenoh_critical_messages_reach_a_slow_subscriber_through_a_flood_t
         slow.close()
         for bus in (sender, hub):
             await bus.aclose()
+
+
+async def test_a_failing_handler_does_not_keep_the_sample_from_the_other_buses_of_its_session():
+    from agents.net.bus import ZenohSession
+
+    session = ZenohSession(zenoh_config(mode="router", listen=[free_loopback_endpoint()]))
+    loop = asyncio.get_running_loop()
+    errors, got = [], asyncio.Event()
+    loop.set_exception_handler(lambda _loop, context: errors.append(context["exception"]))
+    try:
+        a, b = session.bus(), session.bus()
+
+        def fails(key, payload):
+            raise RuntimeError("handler of bus a")
+
+        a.subscribe("t/x", fails)
+        b.subscribe("t/x", lambda key, payload: got.set())
+        a.publish("t/x", b"sample")
+        await asyncio.wait_for(got.wait(), 10.0)
+        assert [str(e) for e in errors] == ["handler of bus a"]
+    finally:
+        loop.set_exception_handler(None)
+        session.close()

@@ -88,3 +88,11 @@ def test_cli_processes_rejects_a_negative_count(capsys):
 
     assert main(["run", "--engine", "zenoh", "--processes", "-3", "--quiet"]) == 2
     assert "--processes K needs K >= 1" in capsys.readouterr().err
+
+
+def test_a_node_failure_is_described_by_the_error_inside_its_task_group():
+    from coordinator.distributed.workers import describe_failure
+
+    group = ExceptionGroup("unhandled errors in a TaskGroup", [ValueError("bad spec")])
+    assert describe_failure(group) == "ValueError: bad spec"
+    assert describe_failure(KeyError("V7")) == "KeyError: 'V7'"
